@@ -1,0 +1,119 @@
+"""Thin adapter around HiGHS (highspy): one reusable LP over ``A x <= b``.
+
+The model is built once; each query changes only the objective, so HiGHS
+warm-starts the simplex from the previous basis. All options are set before
+the first ``run()`` (setting them later makes later runs fail silently).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+
+import highspy
+import numpy as np
+
+__all__ = ["LPAnswer", "ReusableLP"]
+
+_banner_shown = False
+
+
+def _new_highs() -> highspy.Highs:
+    """A silent ``Highs`` instance (the first one in a process prints a banner on fd 1)."""
+    global _banner_shown
+    if _banner_shown:
+        return highspy.Highs()
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            h = highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _banner_shown = True
+    return h
+
+
+@dataclass(frozen=True)
+class LPAnswer:
+    """Result of one LP maximisation.
+
+    Attributes:
+        status: ``"optimal"``, ``"unbounded"``, ``"infeasible"`` or ``"unknown"``.
+        value: the optimum (only meaningful when optimal).
+        x: (n,) an optimal point (only meaningful when optimal).
+    """
+
+    status: str
+    value: float
+    x: np.ndarray
+
+
+class ReusableLP:
+    """Maximise ``c . x`` subject to ``A x <= b`` (and optional box bounds) many times.
+
+    Args:
+        A: (m, n) constraint matrix.
+        b: (m,) right-hand side.
+        lower: (n,) variable lower bounds (default -inf).
+        upper: (n,) variable upper bounds (default +inf).
+    """
+
+    def __init__(self, A: np.ndarray, b: np.ndarray, lower=None, upper=None) -> None:
+        A = np.asarray(A, dtype=float)
+        b = np.asarray(b, dtype=float)
+        m, n = A.shape
+        self.n = n
+        inf = highspy.kHighsInf
+        lo = np.full(n, -inf) if lower is None else np.asarray(lower, float)
+        hi = np.full(n, inf) if upper is None else np.asarray(upper, float)
+        h = _new_highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", 1)
+        h.setOptionValue("presolve", "off")
+        lp = highspy.HighsLp()
+        lp.num_col_ = n
+        lp.num_row_ = m
+        lp.col_cost_ = np.zeros(n)
+        lp.col_lower_ = lo
+        lp.col_upper_ = hi
+        lp.row_lower_ = np.full(m, -inf)
+        lp.row_upper_ = b
+        # column-wise sparse storage of A
+        start, index, value = [0], [], []
+        for j in range(n):
+            nz = np.nonzero(A[:, j])[0]
+            index.extend(nz.tolist())
+            value.extend(A[nz, j].tolist())
+            start.append(len(index))
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = np.asarray(start, dtype=np.int32)
+        lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
+        lp.a_matrix_.value_ = np.asarray(value, dtype=float)
+        lp.sense_ = highspy.ObjSense.kMaximize
+        h.passModel(lp)
+        self._h = h
+        self._idx = np.arange(n, dtype=np.int32)
+
+    def maximize(self, c: np.ndarray) -> LPAnswer:
+        """Maximise ``c . x``; the status says whether the value means anything."""
+        h = self._h
+        h.changeColsCost(self.n, self._idx, np.asarray(c, dtype=float))
+        h.run()
+        st = h.getModelStatus()
+        M = highspy.HighsModelStatus
+        if st == M.kOptimal:
+            sol = np.array(h.getSolution().col_value, dtype=float)
+            return LPAnswer("optimal", float(h.getInfo().objective_function_value), sol)
+        if st == M.kUnbounded:
+            return LPAnswer("unbounded", np.inf, np.full(self.n, np.nan))
+        if st in (M.kInfeasible, M.kUnboundedOrInfeasible):
+            return LPAnswer(
+                "infeasible" if st == M.kInfeasible else "unknown",
+                np.nan,
+                np.full(self.n, np.nan),
+            )
+        return LPAnswer("unknown", np.nan, np.full(self.n, np.nan))

@@ -1,0 +1,39 @@
+"""``safeplan bounds FILE``: nominal pose and per-axis extents of the pose polytope."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+
+from safeplan.cli.output import format_pose_bounds, pose_bounds_json
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register ``bounds`` arguments."""
+    parser.add_argument("scenario", help="scenario file (JSON or YAML)")
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument(
+        "--chart", choices=("local", "euler_zyz", "se2"), help="override the scenario's chart"
+    )
+    parser.add_argument(
+        "--nominal", choices=("wahba", "appendix3"), help="override the nominal-pose method"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Compute and print the pose bounds; returns the exit code."""
+    from safeplan.io.scenario import load_scenario
+    from safeplan.pose import compute_pose_bounds
+
+    scen = load_scenario(args.scenario)
+    pb = compute_pose_bounds(scen, chart=args.chart, nominal=args.nominal)
+    if args.json:
+        print(json.dumps(pose_bounds_json(pb), indent=2, allow_nan=False))
+    else:
+        print(format_pose_bounds(pb))
+    _ = np  # numpy is the data model of the output helpers
+    return 0

@@ -1,0 +1,72 @@
+"""One exception hierarchy for every stage of safeplan.
+
+Messages say what was wrong, where (for example ``feature 3, field "normal"``)
+and what is accepted. Backend errors are re-raised ``from`` the original.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "InconsistentDataError",
+    "InvalidInputError",
+    "MissingExtraError",
+    "PlanningError",
+    "SafeplanError",
+    "SingularChartError",
+    "UnboundedError",
+]
+
+
+class SafeplanError(Exception):
+    """Base class of every error safeplan raises on purpose."""
+
+
+class InvalidInputError(SafeplanError, ValueError):
+    """Input data are malformed: wrong shape, non-finite, unknown field, bad bound.
+
+    Attributes:
+        where: where the bad value sits, e.g. ``feature 3, field "normal"``.
+    """
+
+    def __init__(self, message: str, where: str | None = None) -> None:
+        self.where = where
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class InconsistentDataError(SafeplanError):
+    """The sensed data contradict each other: the pose polytope is empty.
+
+    Attributes:
+        conflicting: indices of features that were found to conflict (may be empty).
+    """
+
+    def __init__(self, message: str, conflicting: tuple[int, ...] = ()) -> None:
+        self.conflicting = tuple(conflicting)
+        super().__init__(message)
+
+
+class UnboundedError(SafeplanError):
+    """A quantity asked for is unbounded because the data leave a pose direction free.
+
+    Attributes:
+        free_directions: (k, n) array of unit pose-space directions left free.
+    """
+
+    def __init__(self, message: str, free_directions=None) -> None:
+        self.free_directions = free_directions
+        super().__init__(message)
+
+
+class SingularChartError(SafeplanError):
+    """A pose chart is singular at the requested pose (e.g. Euler ZYZ at theta = 0)."""
+
+
+class PlanningError(SafeplanError):
+    """A planning request cannot be set up (bad start/goal, robot, task file)."""
+
+
+class MissingExtraError(SafeplanError, ImportError):
+    """An optional extra needed for this feature is not installed."""
+
+    def __init__(self, what: str, extra: str) -> None:
+        super().__init__(f"{what} needs the optional extra: pip install 'safeplan[{extra}]'")

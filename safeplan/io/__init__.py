@@ -1,0 +1,1 @@
+"""File formats: scenario files (sensed features) and shared JSON/YAML reading."""

@@ -1,0 +1,131 @@
+"""Scenario files: sensed features of one object (JSON or YAML).
+
+Format (docs/formats.md)::
+
+    {"space": "se3", "chart": "local", "nominal": "wahba",
+     "object": {"box": {"size": [0.12, 0.08, 0.05]}},
+     "features": [{"kind": "face", "model": {"normal": [0, 0, 1], "offset": 0.025},
+                   "point": [...], "normal": [...],
+                   "bounds": {"offset": 0.001, "tilt": [0.009, 0.009]}}, ...]}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from safeplan.errors import InvalidInputError
+from safeplan.io.files import read_document
+from safeplan.pose.charts import CHARTS
+from safeplan.pose.features import Feature
+from safeplan.pose.nominal import NOMINAL_METHODS
+
+__all__ = ["Scenario", "load_scenario", "scenario_from_dict"]
+
+_TOP_FIELDS = ("space", "chart", "nominal", "object", "features", "name", "description", "frame")
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """A validated scenario.
+
+    Attributes:
+        space: ``"se3"`` or ``"se2"``.
+        chart: chart for reporting the polytope.
+        nominal: nominal-pose method.
+        features: validated features.
+        object_spec: the raw ``object`` entry (parsed by :mod:`safeplan.geometry`) or None.
+        base_dir: folder that relative paths in the file resolve against.
+        frame: name of the reference frame the data are expressed in (informative).
+    """
+
+    space: str
+    chart: str
+    nominal: str
+    features: tuple[Feature, ...]
+    object_spec: Mapping | None
+    base_dir: Path
+    frame: str = "world"
+
+    @property
+    def object_shape(self):
+        """The object's shape (see :func:`safeplan.geometry.shape_from_spec`) or None."""
+        if self.object_spec is None:
+            return None
+        from safeplan.geometry import shape_from_spec
+
+        return shape_from_spec(self.object_spec, where='field "object"', base_dir=self.base_dir)
+
+    @property
+    def object_radius_m(self) -> float | None:
+        """Radius of the object about its origin, or None when no object is given."""
+        shape = self.object_shape
+        return None if shape is None else float(shape.radius_m)
+
+
+def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
+    """Validate a scenario document (already parsed).
+
+    Raises:
+        InvalidInputError: naming the feature index and field.
+    """
+    if not isinstance(doc, Mapping):
+        raise InvalidInputError("a scenario must be a JSON/YAML object with a 'features' list")
+    unknown = sorted(set(doc) - set(_TOP_FIELDS))
+    if unknown:
+        raise InvalidInputError(
+            f"unknown field(s) {unknown}; accepted: {list(_TOP_FIELDS)}", where="scenario"
+        )
+    space = doc.get("space", "se3")
+    if space not in ("se3", "se2"):
+        raise InvalidInputError(
+            f"unknown space {space!r}; accepted: 'se3', 'se2'", where='field "space"'
+        )
+    chart = doc.get("chart", "se2" if space == "se2" else "local")
+    if chart not in CHARTS:
+        raise InvalidInputError(
+            f"unknown chart {chart!r}; accepted: {list(CHARTS)}", where='field "chart"'
+        )
+    if (space == "se2") != (chart == "se2"):
+        raise InvalidInputError(
+            f"chart {chart!r} does not fit space {space!r}", where='field "chart"'
+        )
+    nominal = doc.get("nominal", "wahba")
+    if nominal not in NOMINAL_METHODS:
+        raise InvalidInputError(
+            f"unknown nominal method {nominal!r}; accepted: {list(NOMINAL_METHODS)}",
+            where='field "nominal"',
+        )
+    feats = doc.get("features")
+    if not isinstance(feats, list) or not feats:
+        raise InvalidInputError(
+            "'features' must be a non-empty list: at least one sensed feature is needed "
+            "to fix a nominal pose",
+            where='field "features"',
+        )
+    features = tuple(Feature.from_dict(f, i, space) for i, f in enumerate(feats))
+    obj = doc.get("object")
+    if obj is not None and not isinstance(obj, Mapping):
+        raise InvalidInputError(
+            "expected an object such as {box: {size: [...]}}", where='field "object"'
+        )
+    frame = str(doc.get("frame", "world"))
+    scen = Scenario(space, chart, nominal, features, obj, Path(base_dir), frame)
+    if obj is not None:
+        _ = scen.object_shape  # validate now, where the data enter
+    return scen
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Load and validate a scenario file (JSON, or YAML for other suffixes).
+
+    Raises:
+        InvalidInputError: malformed file or content (the message names the place).
+    """
+    path = Path(path)
+    doc = read_document(path)
+    try:
+        return scenario_from_dict(doc, path.parent)
+    except InvalidInputError as exc:
+        raise InvalidInputError(str(exc), where=str(path)) from exc

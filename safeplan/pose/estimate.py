@@ -1,0 +1,236 @@
+"""The pose stage end to end: features -> nominal pose -> projections -> polytope.
+
+Theory section "The pose uncertainty algorithm" (report section 6).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from safeplan.errors import InconsistentDataError, InvalidInputError
+from safeplan.pose.charts import Chart, Pose, make_chart
+from safeplan.pose.constraints import batch_constraints
+from safeplan.pose.features import Feature, FeatureBatch, group_features
+from safeplan.pose.nominal import NominalResult, estimate_nominal
+from safeplan.pose.polytope import PosePolytope, RowOrigin
+from safeplan.pose.projection import project_nominal
+from safeplan.tolerances import TOL
+
+__all__ = ["PoseBounds", "build_polytope", "compute_pose_bounds"]
+
+
+@dataclass(frozen=True, eq=False)
+class PoseBounds:
+    """Everything the pose stage knows about the object's pose.
+
+    Attributes:
+        nominal: nominal pose (object frame -> reference frame).
+        chart_name: the chart asked for (``polytope_in_chart`` lives there).
+        features: the validated features.
+        nominal_result: how the nominal pose was found (method, free directions).
+        length_scale_m: length scale ``L`` of the projection metric.
+        projected: per batch, the projected poses ``(R_y, t_y)`` (Appendix IV).
+        warnings: human-readable warnings (e.g. Euler singularity).
+    """
+
+    nominal: Pose
+    chart_name: str
+    features: tuple[Feature, ...]
+    nominal_result: NominalResult
+    length_scale_m: float
+    batches: tuple[FeatureBatch, ...] = field(repr=False)
+    projected: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
+    warnings: tuple[str, ...] = ()
+
+    @property
+    def space(self) -> str:
+        """``"se3"`` or ``"se2"``."""
+        return self.features[0].space
+
+    def chart(self, name: str | None = None) -> Chart:
+        """A chart anchored at the nominal pose (the requested one by default)."""
+        return make_chart(name or self.chart_name, self.nominal)
+
+    @cached_property
+    def polytope(self) -> PosePolytope:
+        """The pose polytope in the local chart (se2: the planar chart)."""
+        return self.polytope_in("se2" if self.space == "se2" else "local")
+
+    @cached_property
+    def polytope_in_chart(self) -> PosePolytope:
+        """The pose polytope in the requested chart."""
+        return self.polytope_in(self.chart_name)
+
+    def polytope_in(self, chart_name: str) -> PosePolytope:
+        """The pose polytope ``A x <= b`` in chart ``chart_name``.
+
+        Raises:
+            InconsistentDataError: the constraints admit no pose.
+        """
+        P = build_polytope(self.batches, self.projected, self.chart(chart_name))
+        _check_feasible(P, self.is_consistent(self.nominal, TOL.contains))
+        return P
+
+    @property
+    def free_directions(self) -> np.ndarray:
+        """(k, n) pose directions (local chart) the data leave free."""
+        return self.polytope.free_directions
+
+    @property
+    def bounded(self) -> bool:
+        """True when the data bound every pose direction."""
+        return self.polytope.bounded
+
+    def residuals(self, pose: Pose | None = None) -> list[np.ndarray]:
+        """Per feature, its sense residuals divided by their bounds (|r| <= 1: consistent)."""
+        pose = pose or self.nominal
+        out: list[np.ndarray] = [np.empty(0)] * len(self.features)
+        for b in self.batches:
+            r = b.model.residual(b.data, pose.rotation, pose.position) / b.eps
+            for i, fi in enumerate(b.indices):
+                out[int(fi)] = r[i]
+        return out
+
+    def is_consistent(self, pose: Pose, slack: float = 0.0) -> bool:
+        """Exact (non-linearised) check: every datum within its bounds at ``pose``."""
+        return all(np.all(np.abs(r) <= 1.0 + slack) for r in self.residuals(pose))
+
+    def deviation_extents(self) -> np.ndarray:
+        """(n, 2) extents of each chart axis as deviations from the nominal (+-inf free)."""
+        P = self.polytope_in_chart
+        return P.extents() - P.x_nominal[:, None]
+
+
+def build_polytope(batches: Sequence[FeatureBatch], projected, chart: Chart) -> PosePolytope:
+    """Stack every feature's prism walls into one polytope in ``chart``."""
+    A_parts, b_parts, rows = [], [], []
+    for batch, (R_y, t_y) in zip(batches, projected, strict=True):
+        A, b, origins = batch_constraints(batch, chart, R_y, t_y)
+        A_parts.append(A)
+        b_parts.append(b)
+        rows.extend(origins)
+    order = np.argsort([r.feature for r in rows], kind="stable")
+    A = np.vstack(A_parts)[order]
+    b = np.concatenate(b_parts)[order]
+    rows_sorted: tuple[RowOrigin, ...] = tuple(rows[i] for i in order)
+    return PosePolytope(A, b, chart.x_nominal, chart.name, rows_sorted, chart.axis_names)
+
+
+def _check_feasible(P: PosePolytope, nominal_fits: bool) -> None:
+    if not P.is_empty:
+        return
+    feats = sorted({r.feature for r in P.rows})
+    conflict = list(feats)
+    if len(feats) <= 200:
+        # deletion filter: drop every feature whose removal keeps the system infeasible
+        for f in feats:
+            trial = [g for g in conflict if g != f]
+            if not trial:
+                continue
+            keep = np.array([r.feature in trial for r in P.rows])
+            sub = PosePolytope(P.A[keep], P.b[keep], P.x_nominal, P.chart)
+            if sub.is_empty:
+                conflict = trial
+    if nominal_fits:
+        raise InconsistentDataError(
+            "the linearised pose constraints do not intersect although the nominal pose fits "
+            f"every datum: the errors are too large for the first-order method (features "
+            f"{conflict}); reduce the bounds or sense more features",
+            tuple(conflict),
+        )
+    raise InconsistentDataError(
+        f"the sensed data are inconsistent: no pose satisfies all bounds; "
+        f"features {conflict} conflict (check their matching to the model and their bounds)",
+        tuple(conflict),
+    )
+
+
+def _length_scale(features: Sequence[Feature], object_radius: float | None) -> float:
+    if object_radius is not None and object_radius > 0:
+        return float(object_radius)
+    pts = []
+    for f in features:
+        if "u" in f.model:
+            pts.append(np.linalg.norm(f.model["u"]))
+        if "d" in f.model:
+            pts.append(abs(float(f.model["d"])))
+    return max(max(pts, default=0.0), 0.01)
+
+
+def compute_pose_bounds(
+    features: Sequence[Feature] | object,
+    chart: str | None = None,
+    nominal: str | None = None,
+    length_scale: float | None = None,
+) -> PoseBounds:
+    """Run the pose stage on sensed features or a loaded scenario.
+
+    Args:
+        features: a sequence of :class:`Feature` or a ``Scenario``
+            (:func:`safeplan.io.scenario.load_scenario`).
+        chart: chart of :attr:`PoseBounds.polytope_in_chart` (default: the
+            scenario's, else ``"local"``; ``"se2"`` for planar scenarios).
+        nominal: nominal-pose method, ``"wahba"`` (default) or ``"appendix3"``.
+        length_scale: ``L`` of the projection metric (default: the object's radius,
+            else the largest model-point distance from the object origin).
+
+    Returns:
+        The nominal pose, the polytope (lazily) and diagnostics.
+
+    Raises:
+        InvalidInputError: bad input (no features, mixed spaces, unknown chart).
+        InconsistentDataError: the data contradict each other.
+    """
+    radius = None
+    if hasattr(features, "features"):
+        scen = features
+        features = scen.features
+        chart = chart or scen.chart
+        nominal = nominal or scen.nominal
+        radius = scen.object_radius_m
+    features = tuple(features)
+    if not features:
+        raise InvalidInputError(
+            "no features: at least one sensed feature is needed", where='field "features"'
+        )
+    spaces = {f.space for f in features}
+    if len(spaces) != 1:
+        raise InvalidInputError(f"features mix spaces {sorted(spaces)}", where='field "features"')
+    space = spaces.pop()
+    chart = chart or ("se2" if space == "se2" else "local")
+    if (space == "se2") != (chart == "se2"):
+        raise InvalidInputError(
+            f"chart {chart!r} does not fit space {space!r} (se2 uses chart 'se2'; se3 uses "
+            "'local' or 'euler_zyz')",
+            where='field "chart"',
+        )
+    L = float(length_scale) if length_scale is not None else _length_scale(features, radius)
+    batches = tuple(group_features(features))
+    nom = estimate_nominal(features, batches, nominal or "wahba", L)
+    local = make_chart("se2" if space == "se2" else "local", nom.pose)
+    projected = tuple(project_nominal(b, local, L)[:2] for b in batches)
+    warnings = []
+    w = make_chart(chart, nom.pose).singularity_warning()
+    if w:
+        warnings.append(w)
+    worst = max(
+        (
+            float(
+                np.max(
+                    np.abs(b.model.residual(b.data, nom.pose.rotation, nom.pose.position) / b.eps)
+                )
+            )
+            for b in batches
+        ),
+        default=0.0,
+    )
+    if worst > 1.0 + TOL.contains:
+        warnings.append(
+            f"the nominal pose misses some datum by {worst:.2f} times its bound: "
+            "the data are barely consistent or mismatched"
+        )
+    return PoseBounds(nom.pose, chart, features, nom, L, batches, projected, tuple(warnings))

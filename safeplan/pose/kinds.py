@@ -1,0 +1,465 @@
+"""Pose functions of the sensed feature kinds, vectorised over features of one kind.
+
+Theory sections "Pose functions" and "Pose Jacobians" (report sections 2-4 and
+Appendices I-II). Every feature kind is described the same way: about a pose
+``y = (R_y, t_y)`` that is exactly consistent with the nominal datum, each of
+the n sense and symmetry variables ``z_k`` moves the object rigidly, by a
+rotation ``omega_k`` about the sensed point ``p`` and a translation ``tau_k``:
+
+    Q(z) = exp([sum_k z_k omega_k]x),   R(z) = Q(z) R_y,
+    t(z) = p + Q(z) (t_y - p + sum_{k symmetric} z_k tau_k) + sum_{k sense} z_k tau_k.
+
+With every sense variable at zero, ``f(0, psi)`` traces the feature's exact
+hypersurface of consistent poses. Its derivative at ``z = 0`` is the world twist
+``(v_k, omega_k)`` with origin velocity ``v_k = tau_k + omega_k x (t_y - p)``;
+a chart turns those twists into the columns of the pose Jacobian.
+
+Each kind also gives ``residual(R, t)``: the values the sense variables would
+need for the pose ``(R, t)`` to agree with the datum exactly (zero at the
+nominal datum, first-order equal to ``z_sense`` along ``f``). A pose is
+exactly consistent with the datum when ``|residual| <= eps``.
+
+Space ``se3`` uses 3-D vectors; space ``se2`` (the report's section 2) uses 2-D
+points and a scalar rotation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeplan.pose.rotations import exp_so3, tilt_axes
+
+__all__ = ["KINDS", "KindModel", "Motion"]
+
+_E3 = np.eye(3)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Minimal rotations taking unit vectors ``a`` (k, 3) onto ``b`` (k, 3)."""
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis, axis=-1)
+    c = np.sum(a * b, -1)
+    ang = np.arctan2(s, c)
+    # antiparallel: any perpendicular axis will do
+    perp, _ = tilt_axes(a)
+    axis = np.where((s < 1e-12)[:, None], perp, axis / np.maximum(s, 1e-300)[:, None])
+    return exp_so3(axis * ang[:, None])
+
+
+def _rotvec_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Rotation vectors (k, 3) of the minimal rotations taking ``a`` onto ``b``."""
+    axis = np.cross(a, b)
+    s = np.linalg.norm(axis, axis=-1)
+    c = np.sum(a * b, -1)
+    ang = np.arctan2(s, c)
+    return np.where((s < 1e-300)[:, None], 0.0, axis * (ang / np.maximum(s, 1e-300))[:, None])
+
+
+def _polar(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Polar angles (alpha from +z, beta azimuth) of unit vectors (k, 3)."""
+    return np.arccos(np.clip(n[:, 2], -1.0, 1.0)), np.arctan2(n[:, 1], n[:, 0])
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Rigid motions of the variables of k features about their reference poses.
+
+    Attributes:
+        omega: (k, n, r) rotation axis per variable (r = 3 in se3, 1 in se2).
+        tau: (k, n, d) translation of the sensed point per variable (d = 3 or 2).
+    """
+
+    omega: np.ndarray
+    tau: np.ndarray
+
+
+class KindModel:
+    """Base of a feature kind. Subclasses fill the class attributes and four methods.
+
+    Array arguments of the methods are stacked over the k features of the kind:
+    ``data`` is a dict of arrays (``p`` sensed points, ``n`` sensed unit vectors,
+    ``m`` model unit vectors, ``u`` model points, ``d`` model plane offsets).
+    """
+
+    name: str = ""
+    space: str = "se3"
+    sense: tuple[str, ...] = ()
+    symmetry: tuple[str, ...] = ()
+    bounds: tuple[tuple[str, int], ...] = ()  # (bound field, how many sense variables)
+
+    @property
+    def n_vars(self) -> int:
+        """Number of variables (the pose-space dimension)."""
+        return len(self.sense) + len(self.symmetry)
+
+    def motion(self, data: dict, R_y: np.ndarray, t_y: np.ndarray) -> Motion:
+        """Per-variable rotation axes and point translations at reference poses."""
+        raise NotImplementedError
+
+    def residual(self, data: dict, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """(k, m) sense-variable values that pose ``(R, t)`` (one pose) requires."""
+        raise NotImplementedError
+
+    def seed(self, data: dict, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exactly consistent poses (k, ...) near the single pose ``(R, t)``."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ shared
+    def apply(
+        self, data: dict, R_y: np.ndarray, t_y: np.ndarray, z: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The pose function ``f``: poses (k, ...) after variables ``z`` (k, n) from ``y``."""
+        mo = self.motion(data, R_y, t_y)
+        m = len(self.sense)
+        p = data["p"]
+        rot = np.einsum("kn,knr->kr", z, mo.omega)
+        trans_sense = np.einsum("kn,knd->kd", z[:, :m], mo.tau[:, :m])
+        trans_sym = np.einsum("kn,knd->kd", z[:, m:], mo.tau[:, m:])
+        if self.space == "se3":
+            Q = exp_so3(rot)
+            R = Q @ R_y
+            t = p + np.einsum("kij,kj->ki", Q, t_y - p + trans_sym) + trans_sense
+        else:
+            th = rot[:, 0]
+            Q = _rot2(th)
+            R = Q @ R_y
+            t = p + np.einsum("kij,kj->ki", Q, t_y - p + trans_sym) + trans_sense
+        return R, t
+
+    def twists(self, data: dict, R_y: np.ndarray, t_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World twists of every variable: origin velocities (k, n, d), rotations (k, n, r)."""
+        mo = self.motion(data, R_y, t_y)
+        lever = (t_y - data["p"])[:, None, :]
+        if self.space == "se3":
+            v = mo.tau + np.cross(mo.omega, lever)
+        else:
+            w = mo.omega[..., 0]
+            v = mo.tau + w[..., None] * np.stack([-lever[..., 1], lever[..., 0]], -1)
+        return v, mo.omega
+
+
+def _rot2(th: np.ndarray) -> np.ndarray:
+    c, s = np.cos(th), np.sin(th)
+    return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2)
+
+
+def _stack_axes(k: int, *cols: np.ndarray) -> np.ndarray:
+    """Stack per-variable vectors ((k, d) arrays or (d,) constants) into (k, n, d)."""
+    out = []
+    for c in cols:
+        c = np.asarray(c, dtype=float)
+        out.append(np.broadcast_to(c, (k, c.shape[-1])) if c.ndim == 1 else c)
+    return np.stack(out, axis=1)
+
+
+def _zeros3(k: int) -> np.ndarray:
+    return np.zeros((k, 3))
+
+
+# ====================================================================== se3 kinds
+class FacePointNormal(KindModel):
+    """Face sensed by a point and its normal. Model plane ``m . q = d`` (object frame).
+
+    Sense: offset of the point along the sensed normal, two tilts of the normal
+    (about ``e1``, ``e2``, or the polar angles alpha, beta). Symmetry: two slides
+    in the plane and the spin about the normal.
+    """
+
+    name = "face"
+    sense = ("offset", "tilt1", "tilt2")
+    symmetry = ("slide1", "slide2", "spin")
+    bounds = (("offset", 1), ("tilt", 2))
+
+    def __init__(self, polar: bool = False) -> None:
+        self.polar = polar
+        if polar:
+            self.sense = ("offset", "alpha", "beta")
+
+    def _tilt_axes(self, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if not self.polar:
+            return tilt_axes(n)
+        _, beta = _polar(n)
+        a1 = np.stack([-np.sin(beta), np.cos(beta), np.zeros_like(beta)], -1)
+        return a1, np.broadcast_to(np.array([0.0, 0.0, 1.0]), n.shape)
+
+    def motion(self, data, R_y, t_y):
+        n = data["n"]
+        k = n.shape[0]
+        e1, e2 = tilt_axes(n)
+        a1, a2 = self._tilt_axes(n)
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, a1, a2, z, z, n)
+        tau = _stack_axes(k, n, z, z, e1, e2, z)
+        return Motion(omega, tau)
+
+    def residual(self, data, R, t):
+        n, p = data["n"], data["p"]
+        n_pred = data["m"] @ R.T
+        if self.polar:
+            a0, b0 = _polar(n)
+            a1, b1 = _polar(n_pred)
+            tilts = np.stack([a1 - a0, _wrap(b1 - b0)], -1)
+        else:
+            e1, e2 = tilt_axes(n)
+            a = _rotvec_between(n, n_pred)
+            tilts = np.stack([np.sum(a * e1, -1), np.sum(a * e2, -1)], -1)
+        offset = (data["d"] - np.sum(n_pred * (p - t), -1)) / np.sum(n_pred * n, -1)
+        return np.column_stack([offset, tilts])
+
+    def seed(self, data, R, t):
+        n, p = data["n"], data["p"]
+        k = n.shape[0]
+        Rk = _align(data["m"] @ R.T, n) @ R
+        tk = t + (np.sum(n * (p - t), -1) - data["d"])[:, None] * n
+        return Rk, np.broadcast_to(tk, (k, 3)).copy()
+
+
+class FacePoint(KindModel):
+    """Face sensed by a point only (no normal). Sense: offset. Symmetry: five."""
+
+    name = "face_point"
+    sense = ("offset",)
+    symmetry = ("slide1", "slide2", "rot_x", "rot_y", "rot_z")
+    bounds = (("offset", 1),)
+
+    def motion(self, data, R_y, t_y):
+        n = np.einsum("kij,kj->ki", R_y, data["m"])
+        k = n.shape[0]
+        e1, e2 = tilt_axes(n)
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, z, z, _E3[0], _E3[1], _E3[2])
+        tau = _stack_axes(k, n, e1, e2, z, z, z)
+        return Motion(omega, tau)
+
+    def residual(self, data, R, t):
+        n_pred = data["m"] @ R.T
+        return (data["d"] - np.sum(n_pred * (data["p"] - t), -1))[:, None]
+
+    def seed(self, data, R, t):
+        n_pred = data["m"] @ R.T
+        k = n_pred.shape[0]
+        tk = t + (np.sum(n_pred * (data["p"] - t), -1) - data["d"])[:, None] * n_pred
+        return np.broadcast_to(R, (k, 3, 3)).copy(), tk
+
+
+class EdgePointDirection(KindModel):
+    """Edge sensed by a point and its direction. Model line through ``u`` along ``m``.
+
+    Sense: two offsets of the point perpendicular to the sensed direction, two
+    tilts of the direction. Symmetry: slide along and spin about the edge.
+    """
+
+    name = "edge"
+    sense = ("offset1", "offset2", "tilt1", "tilt2")
+    symmetry = ("slide", "spin")
+    bounds = (("position", 2), ("tilt", 2))
+
+    def motion(self, data, R_y, t_y):
+        n = data["n"]
+        k = n.shape[0]
+        e1, e2 = tilt_axes(n)
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, z, e1, e2, z, n)
+        tau = _stack_axes(k, e1, e2, z, z, n, z)
+        return Motion(omega, tau)
+
+    def residual(self, data, R, t):
+        n, p = data["n"], data["p"]
+        n_pred = data["m"] @ R.T
+        base = t + data["u"] @ R.T
+        lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
+        q = base + lam[:, None] * n_pred
+        e1, e2 = tilt_axes(n)
+        a = _rotvec_between(n, n_pred)
+        return np.column_stack(
+            [
+                np.sum(e1 * (q - p), -1),
+                np.sum(e2 * (q - p), -1),
+                np.sum(a * e1, -1),
+                np.sum(a * e2, -1),
+            ]
+        )
+
+    def seed(self, data, R, t):
+        n, p = data["n"], data["p"]
+        Rk = _align(data["m"] @ R.T, n) @ R
+        gap = p - t - np.einsum("kij,kj->ki", Rk, data["u"])
+        tk = t + gap - np.sum(gap * n, -1)[:, None] * n
+        return Rk, tk
+
+
+class EdgePoint(KindModel):
+    """Edge sensed by a point only. Sense: two perpendicular offsets. Symmetry: four."""
+
+    name = "edge_point"
+    sense = ("offset1", "offset2")
+    symmetry = ("slide", "rot_x", "rot_y", "rot_z")
+    bounds = (("position", 2),)
+
+    def motion(self, data, R_y, t_y):
+        n = np.einsum("kij,kj->ki", R_y, data["m"])
+        k = n.shape[0]
+        e1, e2 = tilt_axes(n)
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, z, z, _E3[0], _E3[1], _E3[2])
+        tau = _stack_axes(k, e1, e2, n, z, z, z)
+        return Motion(omega, tau)
+
+    def residual(self, data, R, t):
+        p = data["p"]
+        n_pred = data["m"] @ R.T
+        base = t + data["u"] @ R.T
+        foot = base + np.sum((p - base) * n_pred, -1)[:, None] * n_pred
+        e1, e2 = tilt_axes(n_pred)
+        return np.column_stack([np.sum(e1 * (foot - p), -1), np.sum(e2 * (foot - p), -1)])
+
+    def seed(self, data, R, t):
+        n_pred = data["m"] @ R.T
+        k = n_pred.shape[0]
+        gap = data["p"] - t - data["u"] @ R.T
+        tk = t + gap - np.sum(gap * n_pred, -1)[:, None] * n_pred
+        return np.broadcast_to(R, (k, 3, 3)).copy(), tk
+
+
+class Vertex(KindModel):
+    """Vertex sensed by a point. Sense: three coordinates. Symmetry: three rotations."""
+
+    name = "vertex"
+    sense = ("x", "y", "z")
+    symmetry = ("rot_x", "rot_y", "rot_z")
+    bounds = (("position", 3),)
+
+    def motion(self, data, R_y, t_y):
+        k = data["p"].shape[0]
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, z, z, _E3[0], _E3[1], _E3[2])
+        tau = _stack_axes(k, _E3[0], _E3[1], _E3[2], z, z, z)
+        return Motion(omega, tau)
+
+    def residual(self, data, R, t):
+        return t + data["u"] @ R.T - data["p"]
+
+    def seed(self, data, R, t):
+        k = data["p"].shape[0]
+        return np.broadcast_to(R, (k, 3, 3)).copy(), data["p"] - data["u"] @ R.T
+
+
+# ====================================================================== se2 kinds
+def _perp(v: np.ndarray) -> np.ndarray:
+    return np.stack([-v[..., 1], v[..., 0]], -1)
+
+
+def _cross2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+class Vertex2(KindModel):
+    """Planar vertex sensed by a point (report section 2). Sense x, y; symmetry theta."""
+
+    name = "vertex"
+    space = "se2"
+    sense = ("x", "y")
+    symmetry = ("rot",)
+    bounds = (("position", 2),)
+
+    def motion(self, data, R_y, t_y):
+        k = data["p"].shape[0]
+        z2, one, zero = np.zeros((k, 2)), np.ones((k, 1)), np.zeros((k, 1))
+        return Motion(
+            _stack_axes(k, zero, zero, one), _stack_axes(k, np.eye(2)[0], np.eye(2)[1], z2)
+        )
+
+    def residual(self, data, R, t):
+        return t + data["u"] @ R.T - data["p"]
+
+    def seed(self, data, R, t):
+        k = data["p"].shape[0]
+        return np.broadcast_to(R, (k, 2, 2)).copy(), data["p"] - data["u"] @ R.T
+
+
+class Edge2PointDirection(KindModel):
+    """Planar edge sensed by a point and direction. Sense offset, tilt; symmetry slide."""
+
+    name = "edge"
+    space = "se2"
+    sense = ("offset", "tilt")
+    symmetry = ("slide",)
+    bounds = (("position", 1), ("tilt", 1))
+
+    def motion(self, data, R_y, t_y):
+        n = data["n"]
+        k = n.shape[0]
+        one, zero, z2 = np.ones((k, 1)), np.zeros((k, 1)), np.zeros((k, 2))
+        return Motion(_stack_axes(k, zero, one, zero), _stack_axes(k, _perp(n), z2, n))
+
+    def residual(self, data, R, t):
+        n, p = data["n"], data["p"]
+        n_pred = data["m"] @ R.T
+        base = t + data["u"] @ R.T
+        lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
+        q = base + lam[:, None] * n_pred
+        tilt = np.arctan2(_cross2(n, n_pred), np.sum(n * n_pred, -1))
+        return np.column_stack([np.sum(_perp(n) * (q - p), -1), tilt])
+
+    def seed(self, data, R, t):
+        n, p = data["n"], data["p"]
+        n_pred = data["m"] @ R.T
+        ang = np.arctan2(_cross2(n_pred, n), np.sum(n * n_pred, -1))
+        Rk = _rot2(ang) @ R
+        gap = p - t - np.einsum("kij,kj->ki", Rk, data["u"])
+        tk = t + gap - np.sum(gap * n, -1)[:, None] * n
+        return Rk, tk
+
+
+class Edge2Point(KindModel):
+    """Planar edge sensed by a point only. Sense offset; symmetry slide and rotation."""
+
+    name = "edge_point"
+    space = "se2"
+    sense = ("offset",)
+    symmetry = ("slide", "rot")
+    bounds = (("position", 1),)
+
+    def motion(self, data, R_y, t_y):
+        n = np.einsum("kij,kj->ki", R_y, data["m"])
+        k = n.shape[0]
+        one, zero, z2 = np.ones((k, 1)), np.zeros((k, 1)), np.zeros((k, 2))
+        return Motion(_stack_axes(k, zero, zero, one), _stack_axes(k, _perp(n), n, z2))
+
+    def residual(self, data, R, t):
+        p = data["p"]
+        n_pred = data["m"] @ R.T
+        base = t + data["u"] @ R.T
+        foot = base + np.sum((p - base) * n_pred, -1)[:, None] * n_pred
+        return np.sum(_perp(n_pred) * (foot - p), -1)[:, None]
+
+    def seed(self, data, R, t):
+        n_pred = data["m"] @ R.T
+        k = n_pred.shape[0]
+        gap = data["p"] - t - data["u"] @ R.T
+        tk = t + gap - np.sum(gap * n_pred, -1)[:, None] * n_pred
+        return np.broadcast_to(R, (k, 2, 2)).copy(), tk
+
+
+#: (space, kind name, has direction, polar) -> model
+KINDS: dict[tuple[str, str, bool], KindModel] = {
+    ("se3", "face", True): FacePointNormal(),
+    ("se3", "face", False): FacePoint(),
+    ("se3", "edge", True): EdgePointDirection(),
+    ("se3", "edge", False): EdgePoint(),
+    ("se3", "vertex", False): Vertex(),
+    ("se2", "vertex", False): Vertex2(),
+    ("se2", "edge", True): Edge2PointDirection(),
+    ("se2", "edge", False): Edge2Point(),
+}
+FACE_POLAR = FacePointNormal(polar=True)

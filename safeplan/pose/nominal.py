@@ -1,0 +1,272 @@
+"""Nominal pose from all features together (report Appendix III, and a sturdier default).
+
+Methods:
+* ``"wahba"`` (default): orientation from the matched normals, edge directions
+  and vertex sets by weighted SVD (Wahba's problem / Kabsch), translation by
+  least squares over the plane, line and point equations, then a
+  Gauss-Newton refinement of all residuals weighted by their error bounds.
+  Directions the data cannot fix keep their minimum-norm value (minimal rotation,
+  minimum-norm translation, minimum-norm steps) and are reported as free.
+* ``"appendix3"``: the report's method: rotation axis ``k = (m1 - n1) x (m2 - n2)``
+  per pair of normals/directions, rotation angle between the projections of
+  ``m`` and ``n`` on the plane normal to ``k`` (the report's formula is not an
+  angle), rotations averaged; translation by least squares. No refinement. It
+  fails, as in the report, when a normal is unrotated or the differences are
+  parallel.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeplan.errors import InvalidInputError
+from safeplan.pose.charts import Pose
+from safeplan.pose.features import Feature, FeatureBatch
+from safeplan.pose.rotations import exp_so3, log_so3, rot_axis
+from safeplan.tolerances import TOL
+
+__all__ = ["NOMINAL_METHODS", "NominalResult", "estimate_nominal", "weighted_residuals"]
+
+NOMINAL_METHODS = ("wahba", "appendix3")
+
+
+@dataclass(frozen=True, eq=False)
+class NominalResult:
+    """The nominal pose and how well it fits.
+
+    Attributes:
+        pose: the nominal pose (reference frame).
+        method: ``"wahba"`` or ``"appendix3"``.
+        free_directions: (k, n) unit directions of the local chart left free by the data.
+        iterations: Gauss-Newton iterations used (0 for appendix3).
+    """
+
+    pose: Pose
+    method: str
+    free_directions: np.ndarray
+    iterations: int
+
+
+def weighted_residuals(batches: Sequence[FeatureBatch], R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Stacked residuals ``g_ij(R, t) / eps_ij`` of all features, batch by batch."""
+    return np.concatenate([(b.model.residual(b.data, R, t) / b.eps).reshape(-1) for b in batches])
+
+
+def _vector_pairs(features: Sequence[Feature]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Model vectors a (object frame), sensed vectors b and weights for Wahba."""
+    a, b, w = [], [], []
+    for f in features:
+        if f.direction is not None:
+            a.append(f.model["m"])
+            b.append(f.direction)
+            w.append(1.0 / float(np.mean(f.eps[-2:] if f.space == "se3" else f.eps[-1:])) ** 2)
+    verts = [f for f in features if f.kind == "vertex"]
+    if len(verts) >= 2:
+        U = np.array([f.model["u"] for f in verts])
+        P = np.array([f.point for f in verts])
+        ws = np.array([1.0 / float(np.mean(f.eps)) ** 2 for f in verts])
+        cu = np.average(U, axis=0, weights=ws)
+        cp = np.average(P, axis=0, weights=ws)
+        for ui, pi, wi in zip(U - cu, P - cp, ws, strict=True):
+            lu = float(np.linalg.norm(ui))
+            if lu > TOL.zero:
+                # a vertex offset of length l fixes direction to about eps / l radians
+                a.append(ui / lu)
+                b.append(pi / max(float(np.linalg.norm(pi)), TOL.zero))
+                w.append(wi * lu**2)
+    d = features[0].point.shape[0]
+    return np.array(a).reshape(-1, d), np.array(b).reshape(-1, d), np.array(w)
+
+
+def _wahba(features: Sequence[Feature]) -> np.ndarray:
+    """Orientation from vector pairs; minimal rotation where they leave freedom."""
+    a, b, w = _vector_pairs(features)
+    d = features[0].point.shape[0]
+    if a.shape[0] == 0:
+        return np.eye(d)
+    B = (b * w[:, None]).T @ a
+    if d == 2:
+        ang = np.arctan2(B[1, 0] - B[0, 1], B[0, 0] + B[1, 1])
+        return np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    U, s, Vt = np.linalg.svd(B)
+    if s[1] <= TOL.unit * max(s[0], TOL.zero):
+        # every pair parallel: the minimal rotation taking the heaviest model vector
+        # onto its sensed vector (the rotation about it stays free)
+        i = int(np.argmax(w))
+        am, bm = a[i], b[i]
+        axis = np.cross(am, bm)
+        sa = np.linalg.norm(axis)
+        if sa < TOL.zero:
+            return np.eye(3) if am @ bm > 0 else rot_axis(_any_perp(am), np.array(np.pi))
+        return rot_axis(axis / sa, np.array(np.arctan2(sa, am @ bm)))
+    D = np.diag([1.0, 1.0, np.linalg.det(U @ Vt)])
+    return U @ D @ Vt
+
+
+def _any_perp(v: np.ndarray) -> np.ndarray:
+    p = np.cross(v, [1.0, 0.0, 0.0])
+    if np.linalg.norm(p) < 1e-6:
+        p = np.cross(v, [0.0, 1.0, 0.0])
+    return p / np.linalg.norm(p)
+
+
+def _appendix3_rotation(features: Sequence[Feature]) -> np.ndarray:
+    """The report's pairwise rotation-axis construction, averaged over pairs."""
+    pairs = [(f.model["m"], f.direction) for f in features if f.direction is not None]
+    if features[0].space != "se3":
+        raise InvalidInputError(
+            "the appendix3 method is defined for se3 only", where='field "nominal"'
+        )
+    rots = []
+    for i in range(len(pairs)):
+        for j in range(i + 1, len(pairs)):
+            (m1, n1), (m2, n2) = pairs[i], pairs[j]
+            k = np.cross(m1 - n1, m2 - n2)
+            nk = np.linalg.norm(k)
+            if nk < 1e-9:
+                continue
+            k = k / nk
+            mp = m1 - (m1 @ k) * k
+            npp = n1 - (n1 @ k) * k
+            if np.linalg.norm(mp) < 1e-9:
+                mp, npp = m2 - (m2 @ k) * k, n2 - (n2 @ k) * k
+            ang = np.arctan2(k @ np.cross(mp, npp), mp @ npp)
+            rots.append(k * ang)
+    if not rots:
+        raise InvalidInputError(
+            "the appendix3 method needs two sensed normals/directions whose differences "
+            "m - n are non-zero and not parallel (it fails when a normal is unrotated); "
+            "use nominal method 'wahba'",
+            where='field "nominal"',
+        )
+    return exp_so3(np.mean(rots, axis=0))
+
+
+def _translation(features: Sequence[Feature], R: np.ndarray) -> np.ndarray:
+    """Least-squares translation from plane, line and point equations (min-norm)."""
+    rows, rhs, wts = [], [], []
+    d = R.shape[0]
+    eye = np.eye(d)
+    for f in features:
+        if f.kind == "face":
+            n = f.direction if f.direction is not None else R @ f.model["m"]
+            rows.append(n[None])
+            rhs.append([n @ f.point - float(f.model["d"])])
+            wts.append([1.0 / f.eps[0]])
+        elif f.kind == "edge":
+            n = f.direction if f.direction is not None else R @ f.model["m"]
+            P = eye - np.outer(n, n)
+            rows.append(P)
+            rhs.append(P @ (f.point - R @ f.model["u"]))
+            wts.append(np.full(d, 1.0 / float(np.mean(f.eps[: d - 1]))))
+        else:
+            rows.append(eye)
+            rhs.append(f.point - R @ f.model["u"])
+            wts.append(1.0 / f.eps[:d])
+    A = np.vstack(rows)
+    y = np.concatenate([np.asarray(r, float) for r in rhs])
+    w = np.concatenate([np.asarray(x, float) for x in wts])
+    sol, *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
+    return sol
+
+
+def _increment(R: np.ndarray, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Apply a local-chart increment ``x`` to ``(R, t)``."""
+    d = t.shape[0]
+    if d == 3:
+        return exp_so3(x[3:]) @ R, t + x[:3]
+    c, s = np.cos(x[2]), np.sin(x[2])
+    return np.array([[c, -s], [s, c]]) @ R, t + x[:2]
+
+
+def _residual_jacobian(batches, R, t, h: float = 1e-7) -> np.ndarray:
+    d = t.shape[0]
+    n = 6 if d == 3 else 3
+    cols = []
+    for i in range(n):
+        e = np.zeros(n)
+        e[i] = h
+        rp = weighted_residuals(batches, *_increment(R, t, e))
+        rm = weighted_residuals(batches, *_increment(R, t, -e))
+        cols.append((rp - rm) / (2 * h))
+    return np.column_stack(cols)
+
+
+def _free_directions(Jr: np.ndarray, length_scale: float, n: int) -> np.ndarray:
+    """Null space of the residual Jacobian, in chart units (metres, radians)."""
+    if Jr.shape[0] == 0:
+        return np.eye(n)
+    scale = np.ones(n)
+    scale[3 if n == 6 else 2 :] = 1.0 / length_scale  # compare rotations as L * rad
+    _, s, Vt = np.linalg.svd(Jr * scale[None, :])
+    smax = s[0] if s.size else 0.0
+    rank = int(np.sum(s > 1e-8 * max(smax, TOL.zero)))
+    V = Vt[rank:] * scale[None, :]
+    if V.shape[0] == 0:
+        return np.zeros((0, n))
+    q, _ = np.linalg.qr(V.T)
+    return q.T
+
+
+def estimate_nominal(
+    features: Sequence[Feature],
+    batches: Sequence[FeatureBatch],
+    method: str = "wahba",
+    length_scale: float = 0.1,
+) -> NominalResult:
+    """Nominal pose of the object from all features.
+
+    Raises:
+        InvalidInputError: unknown method, no features, or appendix3 cannot fix a rotation.
+    """
+    if method not in NOMINAL_METHODS:
+        raise InvalidInputError(
+            f"unknown nominal method {method!r}; accepted: {list(NOMINAL_METHODS)}",
+            where='field "nominal"',
+        )
+    if not features:
+        raise InvalidInputError(
+            "no features: at least one sensed feature is needed", where='field "features"'
+        )
+    d = features[0].point.shape[0]
+    n = 6 if d == 3 else 3
+    if method == "appendix3":
+        R = _appendix3_rotation(features)
+        t = _translation(features, R)
+        Jr = _residual_jacobian(batches, R, t)
+        return NominalResult(Pose(R, t), method, _free_directions(Jr, length_scale, n), 0)
+
+    R = _wahba(features)
+    t = _translation(features, R)
+    r = weighted_residuals(batches, R, t)
+    cost = float(r @ r)
+    it = 0
+    while it < TOL.nominal_iters:
+        it += 1
+        Jr = _residual_jacobian(batches, R, t)
+        step, *_ = np.linalg.lstsq(Jr, -r, rcond=1e-10)
+        lam = 1.0
+        improved = False
+        while lam > 1e-4:
+            R2, t2 = _increment(R, t, lam * step)
+            r2 = weighted_residuals(batches, R2, t2)
+            c2 = float(r2 @ r2)
+            if c2 < cost or not np.isfinite(cost):
+                improved = True
+                break
+            lam /= 2.0
+        if not improved:
+            break
+        R, t, r = R2, t2, r2
+        gain = cost - c2
+        cost = c2
+        if gain <= 1e-14 * max(cost, 1.0) or float(np.max(np.abs(lam * step))) < 1e-13:
+            break
+    Jr = _residual_jacobian(batches, R, t)
+    # re-orthonormalise R (accumulated products drift at 1e-16 per step)
+    if d == 3:
+        R = exp_so3(log_so3(R))
+    return NominalResult(Pose(R, t), method, _free_directions(Jr, length_scale, n), it)

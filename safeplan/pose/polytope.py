@@ -1,0 +1,332 @@
+"""The pose-constraint polytope ``{x : A x <= b}`` and LP queries on it.
+
+Theory sections "The polytope" / report sections 5-6: extents along pose-space
+directions are the report's linear programs. Boundedness is decided from the
+null space and recession cone of ``A``, never from an LP status alone (HiGHS
+may answer "not set" on unbounded rank-deficient systems).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.errors import InconsistentDataError, InvalidInputError, UnboundedError
+from safeplan.tolerances import TOL
+
+__all__ = ["PosePolytope", "RowOrigin"]
+
+
+@dataclass(frozen=True)
+class RowOrigin:
+    """Where a row of ``A x <= b`` came from.
+
+    Attributes:
+        feature: index of the feature in the scenario.
+        variable: name of the sense variable (e.g. ``"offset"``, ``"tilt1"``).
+        side: ``+1`` for the upper wall, ``-1`` for the lower wall.
+    """
+
+    feature: int
+    variable: str
+    side: int
+
+
+@dataclass(frozen=True, eq=False)
+class PosePolytope:
+    """Convex polytope of poses ``{x : A x <= b}`` in a pose chart.
+
+    Attributes:
+        A: (m, n) constraint normals (unit rows for the report's construction).
+        b: (m,) right-hand side.
+        x_nominal: (n,) chart coordinates of the nominal pose (zeros in the local chart).
+        chart: name of the chart the coordinates live in (``"local"``, ``"euler_zyz"``,
+            ``"se2"``).
+        rows: per-row origin (feature index, sense variable); may be empty.
+        axis_names: names of the n pose axes.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    x_nominal: np.ndarray
+    chart: str = "local"
+    rows: tuple[RowOrigin, ...] = ()
+    axis_names: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        A = np.array(self.A, dtype=float)
+        b = np.array(self.b, dtype=float).reshape(-1)
+        x = np.array(self.x_nominal, dtype=float).reshape(-1)
+        if A.ndim != 2 or A.shape[0] != b.shape[0] or A.shape[1] != x.shape[0]:
+            raise InvalidInputError(
+                f"shapes do not match: A {A.shape}, b {b.shape}, x_nominal {x.shape}",
+                where="polytope",
+            )
+        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b)) and np.all(np.isfinite(x))):
+            raise InvalidInputError("A, b and x_nominal must be finite", where="polytope")
+        for name, arr in (("A", A), ("b", b), ("x_nominal", x)):
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+        if not self.axis_names:
+            object.__setattr__(self, "axis_names", tuple(f"x{i}" for i in range(x.shape[0])))
+
+    # ------------------------------------------------------------------ constructors
+    @classmethod
+    def from_box(
+        cls, lo: ArrayLike, hi: ArrayLike, x_nominal: ArrayLike | None = None, chart: str = "local"
+    ) -> PosePolytope:
+        """Axis-aligned box ``lo <= x <= hi``."""
+        lo = np.asarray(lo, dtype=float)
+        hi = np.asarray(hi, dtype=float)
+        n = lo.shape[0]
+        A = np.vstack([np.eye(n), -np.eye(n)])
+        b = np.concatenate([hi, -lo])
+        x0 = np.zeros(n) if x_nominal is None else np.asarray(x_nominal, float)
+        return cls(A, b, x0, chart)
+
+    # ------------------------------------------------------------------ structure
+    @property
+    def n(self) -> int:
+        """Dimension of the pose space."""
+        return int(self.A.shape[1])
+
+    @property
+    def m(self) -> int:
+        """Number of inequalities."""
+        return int(self.A.shape[0])
+
+    @cached_property
+    def free_directions(self) -> np.ndarray:
+        """(k, n) orthonormal basis of directions the constraints leave free.
+
+        The null space of ``A`` (both signs free); if ``A`` has full column rank but
+        the recession cone ``{d : A d <= 0}`` is not ``{0}``, its generators found by
+        LP are returned instead (one side free).
+        """
+        if self.m == 0:
+            return np.eye(self.n)
+        _, s, Vt = np.linalg.svd(self.A)
+        smax = s[0] if s.size else 0.0
+        rank = int(np.sum(s > TOL.null_space * max(smax, 1.0)))
+        if rank < self.n:
+            return Vt[rank:].copy()
+        rays = []
+        lp = self._recession_lp
+        for c in np.vstack([np.eye(self.n), -np.eye(self.n)]):
+            ans = lp.maximize(c)
+            if ans.status == "optimal" and ans.value > TOL.null_space:
+                rays.append(ans.x / np.linalg.norm(ans.x))
+        if not rays:
+            return np.zeros((0, self.n))
+        return np.unique(np.round(np.array(rays), 9), axis=0)
+
+    @property
+    def bounded(self) -> bool:
+        """True when every pose direction is bounded on both sides."""
+        return self.free_directions.shape[0] == 0
+
+    @cached_property
+    def _lp(self):
+        from safeplan.adapters.highs_ import ReusableLP
+
+        return ReusableLP(self.A, self.b)
+
+    @cached_property
+    def _recession_lp(self):
+        from safeplan.adapters.highs_ import ReusableLP
+
+        return ReusableLP(self.A, np.zeros(self.m), -np.ones(self.n), np.ones(self.n))
+
+    @cached_property
+    def chebyshev(self) -> tuple[np.ndarray, float]:
+        """Centre and radius of the largest ball inside the polytope.
+
+        Raises:
+            InconsistentDataError: the polytope is empty.
+        """
+        from safeplan.adapters.highs_ import ReusableLP
+
+        norms = np.linalg.norm(self.A, axis=1)
+        scale = max(float(np.max(np.abs(self.b))) if self.m else 1.0, 1e-300)
+        A = np.hstack([self.A, norms[:, None]])
+        # the radius is capped: one-sided (unbounded) polytopes keep a finite optimum
+        upper = np.full(self.n + 1, np.inf)
+        upper[-1] = 1e3 * scale
+        lower = np.full(self.n + 1, -np.inf)
+        lp = ReusableLP(A, self.b, lower, upper)
+        c = np.zeros(self.n + 1)
+        c[-1] = 1.0
+        ans = lp.maximize(c)
+        if ans.status == "infeasible" or (
+            ans.status == "optimal" and ans.value < -TOL.lp_feasibility * (1.0 + scale)
+        ):
+            raise InconsistentDataError(
+                "the pose constraints are contradictory: no pose satisfies all sensed data"
+            )
+        if ans.status != "optimal":
+            raise InconsistentDataError(
+                "could not establish that the pose constraints are feasible "
+                f"(LP status {ans.status})"
+            )
+        return ans.x[:-1], max(float(ans.x[-1]), 0.0)
+
+    @property
+    def is_empty(self) -> bool:
+        """True when no pose satisfies the constraints."""
+        try:
+            _ = self.chebyshev
+        except InconsistentDataError:
+            return True
+        return False
+
+    # ------------------------------------------------------------------ queries
+    def contains(self, x: ArrayLike, tol: float | None = None) -> bool | np.ndarray:
+        """Whether ``x`` (n,) or each row of (k, n) satisfies ``A x <= b`` (+ tolerance)."""
+        x = np.asarray(x, dtype=float)
+        t = TOL.contains if tol is None else float(tol)
+        slack = (x @ self.A.T) - self.b
+        ok = np.all(slack <= t * (1.0 + np.abs(self.b)), axis=-1)
+        return bool(ok) if x.ndim == 1 else ok
+
+    def _max_one(self, c: np.ndarray) -> float:
+        """Largest ``c . x`` over the polytope (``inf`` when unbounded)."""
+        fd = self.free_directions
+        if fd.shape[0] and np.any(np.abs(fd @ c) > TOL.null_space * max(np.linalg.norm(c), 1.0)):
+            # along a null direction both signs are free; along a recession ray only one
+            null_rank = np.linalg.matrix_rank(self.A, tol=None) < self.n
+            if null_rank or np.any(fd @ c > TOL.null_space):
+                return np.inf
+        ans = self._lp.maximize(c)
+        if ans.status == "optimal":
+            return ans.value
+        if ans.status == "unbounded":
+            return np.inf
+        if ans.status == "infeasible":
+            raise InconsistentDataError("the pose constraints are contradictory (empty polytope)")
+        # "not set"/unknown: decide from the recession cone
+        rec = self._recession_lp.maximize(c)
+        if rec.status == "optimal" and rec.value > TOL.null_space:
+            return np.inf
+        _ = self.chebyshev  # raises if empty
+        raise UnboundedError(f"the LP solver gave no answer for direction {c.tolist()}")
+
+    def extent(self, c: ArrayLike) -> tuple[float, float]:
+        """Min and max of ``c . x`` over the polytope (``-inf`` / ``inf`` when unbounded)."""
+        c = np.asarray(c, dtype=float).reshape(-1)
+        if c.shape[0] != self.n:
+            raise InvalidInputError(f"expected a direction of length {self.n}, got {c.shape[0]}")
+        _ = self.chebyshev
+        return -self._max_one(-c), self._max_one(c)
+
+    def extents(self) -> np.ndarray:
+        """(n, 2) min and max of each chart coordinate (absolute, not deviations)."""
+        return np.array([self.extent(e) for e in np.eye(self.n)])
+
+    @cached_property
+    def _vertices(self) -> np.ndarray | None:
+        """Vertices by qhull, or ``None`` when enumeration failed or would be costly."""
+        from scipy.spatial import HalfspaceIntersection, QhullError
+
+        if not self.bounded or self.m > TOL.max_vertex_rows:
+            return None
+        centre, radius = self.chebyshev
+        if radius <= TOL.lp_feasibility * (1.0 + float(np.max(np.abs(self.b)))):
+            return None  # flat polytope: qhull needs an interior point
+        H = np.hstack([self.A, -self.b[:, None]])
+        try:
+            hs = HalfspaceIntersection(H, centre)
+        except (QhullError, ValueError):
+            return None
+        V = hs.intersections
+        V = V[np.all(np.isfinite(V), axis=1)]
+        scale = max(float(np.max(np.abs(V))), 1e-300)
+        key = np.round(V / scale, TOL.vertex_round)
+        _, idx = np.unique(key, axis=0, return_index=True)
+        return V[np.sort(idx)]
+
+    def vertices(self) -> np.ndarray:
+        """(nv, n) vertices of the polytope.
+
+        Raises:
+            UnboundedError: the polytope is unbounded (no finite vertex set).
+        """
+        if not self.bounded:
+            raise UnboundedError(
+                "the pose polytope is unbounded: it has no finite vertex set",
+                self.free_directions,
+            )
+        V = self._vertices
+        if V is None:
+            V = self._vertices_by_lp()
+        return V
+
+    def _vertices_by_lp(self) -> np.ndarray:
+        """Vertex enumeration without qhull: from LP optima of many directions.
+
+        Used for flat or large polytopes; returns the LP-optimal vertices of the
+        coordinate directions and a fixed set of seeded random directions.
+        """
+        rng = np.random.default_rng(0)
+        D = np.vstack([np.eye(self.n), -np.eye(self.n), rng.normal(size=(40 * self.n, self.n))])
+        pts = []
+        for c in D:
+            ans = self._lp.maximize(c)
+            if ans.status == "optimal":
+                pts.append(ans.x)
+        V = np.array(pts)
+        return np.unique(np.round(V, 12), axis=0)
+
+    def support(self, C: ArrayLike, method: str = "auto") -> np.ndarray:
+        """Largest ``c . x`` over the polytope for every row ``c`` of ``C`` (k, n).
+
+        Args:
+            C: (k, n) directions (not necessarily unit).
+            method: ``"auto"`` (vertices when cheap, else LP), ``"vertices"`` or ``"lp"``.
+
+        Returns:
+            (k,) support values.
+
+        Raises:
+            UnboundedError: some direction is unbounded (the message names it).
+        """
+        C = np.atleast_2d(np.asarray(C, dtype=float))
+        if C.shape[1] != self.n:
+            raise InvalidInputError(f"directions must have {self.n} columns, got {C.shape[1]}")
+        _ = self.chebyshev
+        fd = self.free_directions
+        if fd.shape[0]:
+            bad = np.any(
+                np.abs(C @ fd.T)
+                > TOL.null_space * np.maximum(1.0, np.linalg.norm(C, axis=1))[:, None],
+                axis=1,
+            )
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                raise UnboundedError(
+                    f"support is unbounded along direction {k} ({C[k].tolist()}): "
+                    f"the data leave {fd.shape[0]} pose direction(s) free",
+                    fd,
+                )
+        V = None if method == "lp" else self._vertices
+        if method == "vertices" and V is None:
+            V = self.vertices()
+        if V is not None:
+            out = np.empty(C.shape[0])
+            step = max(1, 2_000_000 // max(V.shape[0], 1))
+            for i in range(0, C.shape[0], step):
+                out[i : i + step] = np.max(C[i : i + step] @ V.T, axis=1)
+            return out
+        out = np.empty(C.shape[0])
+        for i, c in enumerate(C):
+            out[i] = self._max_one(c)
+        return out
+
+    def argmax(self, c: ArrayLike) -> np.ndarray:
+        """A point of the polytope maximising ``c . x`` (LP)."""
+        c = np.asarray(c, dtype=float)
+        if not np.isfinite(self._max_one(c)):
+            raise UnboundedError(f"unbounded along {c.tolist()}", self.free_directions)
+        return self._lp.maximize(c).x

@@ -1,0 +1,48 @@
+"""The one home of safeplan's numerical tolerances.
+
+Every module reads its thresholds from :data:`TOL`; no stray literals elsewhere.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["TOL", "Tolerances"]
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Numerical thresholds used across safeplan.
+
+    Attributes:
+        zero: generic "numerically zero" for unit-scale quantities.
+        axis_pole: below this ``|n x z|`` the tilt axes switch from z to x.
+        unit: relative deviation from 1 accepted before a vector is renormalised.
+        null_space: relative singular-value threshold for the null space of A.
+        lp_feasibility: primal feasibility slack accepted from the LP solver.
+        contains: slack in ``A x <= b + contains`` for membership tests.
+        euler_singular: ``|sin(theta)|`` below which Euler ZYZ is called singular.
+        euler_warn: ``|sin(theta)|`` below which Euler ZYZ is called ill-conditioned.
+        projection: convergence threshold of the Appendix IV projection.
+        projection_iters: iteration cap of the Appendix IV projection.
+        nominal_iters: iteration cap of the nonlinear least-squares refinement.
+        vertex_round: decimals kept when deduplicating polytope vertices.
+        max_vertex_rows: above this many rows, support uses LPs, not vertices.
+    """
+
+    zero: float = 1e-12
+    axis_pole: float = 1e-6
+    unit: float = 1e-9
+    null_space: float = 1e-9
+    lp_feasibility: float = 1e-9
+    contains: float = 1e-9
+    euler_singular: float = 1e-9
+    euler_warn: float = 0.05
+    projection: float = 1e-12
+    projection_iters: int = 20
+    nominal_iters: int = 30
+    vertex_round: int = 10
+    max_vertex_rows: int = 120
+
+
+TOL = Tolerances()
