@@ -74,6 +74,9 @@ class ReusableLP:
         h.setOptionValue("output_flag", False)
         h.setOptionValue("threads", 1)
         h.setOptionValue("presolve", "off")
+        # pose-space numbers are ~1e-3 (m, rad): the default 1e-7 feasibility slack is too loose
+        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
         lp = highspy.HighsLp()
         lp.num_col_ = n
         lp.num_row_ = m
