@@ -16,7 +16,14 @@ from safeplan.pose.charts import Pose
 from safeplan.pose.features import Feature
 from safeplan.pose.rotations import exp_so3, tilt_axes
 
-__all__ = ["FEATURE_KINDS", "box_features", "random_pose"]
+__all__ = [
+    "FEATURE_KINDS",
+    "box_features",
+    "l_bracket_mesh",
+    "polyhedron_elements",
+    "polyhedron_features",
+    "random_pose",
+]
 
 #: kind names accepted by :func:`box_features`
 FEATURE_KINDS = ("face", "face_point", "edge", "edge_point", "vertex")
@@ -164,3 +171,195 @@ def box_features(
         ] += 1
         out.append(spec)
     return out
+
+
+def polyhedron_elements(vertices, faces, sharp_deg: float = 20.0):
+    """Planar faces, sharp straight edges and corner vertices of a triangle mesh.
+
+    Args:
+        vertices: (v, 3) mesh vertices, object frame.
+        faces: (f, 3) triangle indices.
+        sharp_deg: dihedral angle above which a mesh edge counts as a model edge.
+
+    Returns:
+        ``(planes, edges, corners)``: planes as ``(normal, offset, triangles (t, 3, 3))``,
+        edges as ``(point, unit direction, length)``, corners as (c, 3) points.
+    """
+    import trimesh
+
+    mesh = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
+    groups = [list(f) for f in mesh.facets]
+    grouped = {int(i) for g in groups for i in g}
+    groups += [[i] for i in range(len(mesh.faces)) if i not in grouped]  # lone triangles
+    planes = []
+    for g in groups:
+        n = mesh.face_normals[g[0]]
+        tri = mesh.triangles[g]
+        planes.append((n, float(n @ tri[0, 0]), tri))
+    edges = []
+    sharp = mesh.face_adjacency_angles > np.radians(sharp_deg)
+    for a, b in mesh.face_adjacency_edges[sharp]:
+        p0, p1 = mesh.vertices[a], mesh.vertices[b]
+        length = float(np.linalg.norm(p1 - p0))
+        if length > 1e-9:
+            edges.append((p0, (p1 - p0) / length, length))
+    # corners: vertices where three or more distinct plane normals meet
+    normals_at: dict[int, list[np.ndarray]] = {}
+    for n, _, tri in planes:
+        for t in tri:
+            for q in t:
+                i = int(np.argmin(np.linalg.norm(mesh.vertices - q, axis=1)))
+                normals_at.setdefault(i, []).append(n)
+    corners = []
+    for i, ns in normals_at.items():
+        distinct = np.unique(np.round(np.array(ns), 6), axis=0)
+        if len(distinct) >= 3 and np.linalg.matrix_rank(distinct, tol=1e-3) == 3:
+            corners.append(mesh.vertices[i])
+    return planes, edges, np.array(corners).reshape(-1, 3)
+
+
+def polyhedron_features(
+    rng: np.random.Generator,
+    vertices,
+    faces,
+    pose: Pose,
+    kinds: Sequence[str],
+    position_error_m: float = 1e-3,
+    tilt_error_rad: float = np.radians(0.5),
+    fill: float = 0.95,
+) -> list[dict]:
+    """Sensed-feature dicts of any polyhedral mesh at the true ``pose``.
+
+    Like :func:`box_features`, for a triangle mesh: faces are its planar facets
+    (largest first, then distinct normals preferred), edges its sharp straight
+    edges, vertices its corners. Data are perturbed inside ``fill`` of the bounds
+    and checked exactly against ``pose``.
+    """
+    planes, edges, corners = polyhedron_elements(vertices, faces)
+    area = [
+        float(np.sum(np.linalg.norm(np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]), axis=1)))
+        for _, _, t in planes
+    ]
+    order_p = list(np.argsort(area)[::-1])
+    # prefer planes whose normals are far from those already chosen
+    chosen: list[int] = []
+    pool = order_p[: max(12, len(order_p) // 2)]
+    while pool:
+        if not chosen:
+            nxt = pool[0]
+        else:
+            ns = np.array([planes[c][0] for c in chosen])
+            nxt = max(
+                pool, key=lambda i: float(np.min(1 - np.abs(ns @ planes[i][0]))) + 1e-3 * area[i]
+            )
+        chosen.append(nxt)
+        pool.remove(nxt)
+    chosen += [i for i in order_p if i not in chosen]
+    e_len = [e[2] for e in edges]
+    order_e = list(np.argsort(e_len)[::-1])
+    order_v = list(rng.permutation(len(corners)))
+    R, t = pose.rotation, pose.position
+    ep, et = position_error_m, tilt_error_rad
+    used = {"f": 0, "e": 0, "v": 0}
+    out = []
+    for kind in kinds:
+        for _ in range(50):
+            if kind in ("face", "face_point"):
+                m, d, tris = planes[chosen[used["f"] % len(chosen)]]
+                tri = tris[rng.integers(len(tris))]
+                w = rng.dirichlet(np.ones(3) * 3)
+                q = w @ tri
+                n_true = R @ m
+                p = R @ q + t + rng.uniform(-fill, fill) * ep * n_true
+                spec = {
+                    "kind": "face",
+                    "model": {"normal": m.tolist(), "offset": d},
+                    "point": p.tolist(),
+                }
+                if kind == "face":
+                    spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
+                    spec["bounds"] = {"offset": ep, "tilt": [et, et]}
+                else:
+                    spec["bounds"] = {"offset": ep}
+            elif kind in ("edge", "edge_point"):
+                if not edges:
+                    raise ValueError("the mesh has no sharp straight edge")
+                u, m, length = edges[order_e[used["e"] % len(edges)]]
+                q = u + rng.uniform(0.1, 0.9) * length * m
+                n_true = R @ m
+                e1, e2 = tilt_axes(n_true[None])
+                off = rng.uniform(-fill, fill, 2) * ep
+                p = R @ q + t + off[0] * e1[0] + off[1] * e2[0]
+                spec = {
+                    "kind": "edge",
+                    "model": {"point": u.tolist(), "direction": m.tolist()},
+                    "point": p.tolist(),
+                }
+                if kind == "edge":
+                    spec["direction"] = _perturb_dir(rng, n_true, fill * et).tolist()
+                    spec["bounds"] = {"position": [ep, ep], "tilt": [et, et]}
+                else:
+                    spec["bounds"] = {"position": [ep, ep]}
+            elif kind == "vertex":
+                if len(corners) == 0:
+                    raise ValueError("the mesh has no corner vertex")
+                u = corners[order_v[used["v"] % len(corners)]]
+                p = R @ u + t + rng.uniform(-fill, fill, 3) * ep
+                spec = {
+                    "kind": "vertex",
+                    "model": {"point": u.tolist()},
+                    "point": p.tolist(),
+                    "bounds": {"position": [ep, ep, ep]},
+                }
+            else:
+                raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
+            f = Feature.from_dict(spec)
+            data = {"p": f.point[None]}
+            if f.direction is not None:
+                data["n"] = f.direction[None]
+            for key in ("m", "u", "d"):
+                if key in f.model:
+                    data[key] = np.asarray(f.model[key])[None]
+            r = f.model_kind.residual(data, R, t)[0] / f.eps
+            if np.all(np.abs(r) <= 1.0):
+                break
+        used[
+            {"face": "f", "face_point": "f", "edge": "e", "edge_point": "e", "vertex": "v"}[kind]
+        ] += 1
+        out.append(spec)
+    return out
+
+
+def l_bracket_mesh(
+    length: float = 0.1, height: float = 0.08, thickness: float = 0.02, depth: float = 0.06
+) -> tuple[np.ndarray, np.ndarray]:
+    """A non-convex L-shaped bracket: the L polygon in x-y extruded along z, centred.
+
+    Returns:
+        ``(vertices (12, 3), faces (20, 3))``, outward-facing triangles.
+    """
+    poly = np.array(
+        [
+            [0, 0],
+            [length, 0],
+            [length, thickness],
+            [thickness, thickness],
+            [thickness, height],
+            [0, height],
+        ],
+        float,
+    )
+    poly -= poly.mean(axis=0)
+    k = len(poly)
+    lo = np.column_stack([poly, np.full(k, -depth / 2)])
+    hi = np.column_stack([poly, np.full(k, depth / 2)])
+    V = np.vstack([lo, hi])
+    F = []
+    for i in range(1, k - 1):  # caps: a fan from corner 0 (the L is star-shaped from it)
+        F.append([0, i + 1, i])
+        F.append([k, k + i, k + i + 1])
+    for i in range(k):  # sides
+        j = (i + 1) % k
+        F.append([i, j, k + j])
+        F.append([i, k + j, k + i])
+    return V, np.array(F)
