@@ -46,7 +46,7 @@ class Scenario:
     features: tuple[Feature, ...]
     object_spec: Mapping | None
     base_dir: Path
-    frame: str = "world"
+    frame: str | None = None
 
     @property
     def object_shape(self):
@@ -110,7 +110,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
         raise InvalidInputError(
             "expected an object such as {box: {size: [...]}}", where='field "object"'
         )
-    frame = str(doc.get("frame", "world"))
+    frame = None if doc.get("frame") is None else str(doc.get("frame"))
     scen = Scenario(space, chart, nominal, features, obj, Path(base_dir), frame)
     if obj is not None:
         _ = scen.object_shape  # validate now, where the data enter

@@ -1,0 +1,307 @@
+"""Thin adapter around Pinocchio: load a URDF + SRDF, joint data, forward kinematics.
+
+Everything that leaves this module is plain Python or numpy: joint and frame
+descriptions, collision shapes as ``(kind, params)`` or convex-hull vertices,
+and 4x4 homogeneous transforms. Pinocchio's models and data stay inside
+:class:`Kinematics`.
+
+Conventions (Pinocchio's): joint 0 is the fixed base ("universe"); joint ``i``
+has its frame at ``T_world_joint[i] = T_world_joint[parent] @ T_parent_joint @ X(q_i)``
+where ``X`` rotates about (or slides along) ``axis`` by ``q_i``. Only joints with
+one coordinate are supported (revolute with limits, prismatic); the
+configuration entry of joint ``i`` is ``q[i - 1]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+from scipy.spatial import ConvexHull, QhullError
+
+from safeplan.errors import PlanningError
+
+__all__ = [
+    "FrameInfo",
+    "GeometryInfo",
+    "JointInfo",
+    "Kinematics",
+    "load_urdf",
+]
+
+#: Limits beyond this magnitude mean "no limit" in Pinocchio's URDF parser.
+_NO_LIMIT = 1e10
+
+
+@dataclass(frozen=True, eq=False)
+class JointInfo:
+    """One actuated joint.
+
+    Attributes:
+        name: URDF joint name.
+        kind: ``"revolute"`` or ``"prismatic"``.
+        axis: (3,) unit axis in the joint frame.
+        lower: lower position limit (rad or m).
+        upper: upper position limit (rad or m).
+        parent: index of the parent joint (0 = fixed base).
+        T_parent_joint: (4, 4) placement of the joint frame in the parent joint frame at q = 0.
+    """
+
+    name: str
+    kind: str
+    axis: np.ndarray
+    lower: float
+    upper: float
+    parent: int
+    T_parent_joint: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class GeometryInfo:
+    """One collision geometry of the robot.
+
+    Attributes:
+        name: Pinocchio's geometry name (``<link>_<k>``).
+        link: name of the URDF link it belongs to.
+        joint: index of the joint that moves it (0 = fixed base).
+        T_joint_geometry: (4, 4) placement of the geometry frame in the joint frame.
+        kind: ``"box"``, ``"sphere"``, ``"cylinder"``, ``"capsule"``, ``"cone"`` or
+            ``"convex"`` (meshes become convex hulls).
+        params: box ``(sx, sy, sz)`` full sizes; sphere ``(r,)``; cylinder, capsule and
+            cone ``(r, length)`` along the geometry's z axis; empty for ``"convex"``.
+        vertices: (k, 3) hull vertices in the geometry frame for ``"convex"``, else None.
+    """
+
+    name: str
+    link: str
+    joint: int
+    T_joint_geometry: np.ndarray
+    kind: str
+    params: tuple[float, ...]
+    vertices: np.ndarray | None
+
+
+@dataclass(frozen=True, eq=False)
+class FrameInfo:
+    """A named frame (link, joint or fixed frame) of the model.
+
+    Attributes:
+        name: frame name.
+        joint: index of the joint that carries it (0 = fixed base).
+        T_joint_frame: (4, 4) placement of the frame in that joint's frame.
+        is_link: True when the frame is a URDF link (body) frame.
+    """
+
+    name: str
+    joint: int
+    T_joint_frame: np.ndarray
+    is_link: bool
+
+
+class Kinematics:
+    """A loaded robot: joint, frame and geometry descriptions, and forward kinematics.
+
+    Attributes:
+        name: robot name from the URDF.
+        joints: actuated joints; ``joints[i - 1]`` is joint ``i``.
+        geometries: collision geometries.
+        frames: every named frame.
+        self_collision_pairs: (i, j) geometry index pairs left after the SRDF filter
+            (pairs on one joint are never listed: they cannot move relative to each other).
+    """
+
+    def __init__(self, model, geom_model) -> None:
+        self._model = model
+        self._data = model.createData()
+        self.name = str(model.name)
+        self.joints = _joint_infos(model, self._data)
+        self.frames = tuple(
+            FrameInfo(
+                name=str(f.name),
+                joint=int(f.parentJoint),
+                T_joint_frame=_readonly(f.placement.homogeneous),
+                is_link=f.type == pin.FrameType.BODY,
+            )
+            for f in model.frames
+        )
+        self.geometries = tuple(_geometry_info(model, g) for g in geom_model.geometryObjects)
+        self.self_collision_pairs = tuple(
+            (int(p.first), int(p.second)) for p in geom_model.collisionPairs
+        )
+        self._oMi = self._data.oMi
+        self._joint_range = range(1, model.njoints)
+
+    @property
+    def dof(self) -> int:
+        """Number of actuated joints (= configuration size)."""
+        return len(self.joints)
+
+    def joint_placements(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """World transforms of every joint frame at configuration ``q``.
+
+        Args:
+            q: (dof,) float array, trusted (validated by the caller).
+            out: (dof + 1, 4, 4) array written in place; ``out[0]`` (the base) is left
+                as the caller set it (identity).
+
+        Returns:
+            ``out``.
+        """
+        pin.forwardKinematics(self._model, self._data, q)
+        oMi = self._oMi
+        for i in self._joint_range:
+            out[i] = oMi[i].homogeneous
+        return out
+
+
+def load_urdf(
+    urdf_path: str | Path,
+    srdf_path: str | Path | None = None,
+    *,
+    package_dirs: Sequence[str | Path] = (),
+    locked_joints: Mapping[str, float] | None = None,
+) -> Kinematics:
+    """Load a URDF (and optionally an SRDF) into a :class:`Kinematics`.
+
+    Mesh paths (``package://NAME/...`` or relative) resolve against ``package_dirs``
+    and the URDF's own folder. Collision meshes become convex hulls.
+
+    Args:
+        urdf_path: the robot's URDF file.
+        srdf_path: SRDF whose ``disable_collisions`` entries filter self-collision
+            pairs; without it every pair of geometries on different joints is checked.
+        package_dirs: extra folders for mesh lookup.
+        locked_joints: joint name -> position; these joints are removed from the
+            model, frozen at that position (e.g. the Panda's fingers).
+
+    Raises:
+        PlanningError: missing or malformed files, unknown locked joint names,
+            unsupported joint types or geometries.
+    """
+    urdf_path = Path(urdf_path)
+    if not urdf_path.is_file():
+        raise PlanningError(f"robot URDF not found: {urdf_path}")
+    dirs = [str(urdf_path.resolve().parent), *(str(Path(d)) for d in package_dirs)]
+    try:
+        model, geom_model = pin.buildModelsFromUrdf(
+            str(urdf_path), package_dirs=dirs, geometry_types=pin.GeometryType.COLLISION
+        )
+    except (RuntimeError, ValueError, OSError) as exc:
+        raise PlanningError(f"cannot load robot URDF {urdf_path}: {exc}") from exc
+    if locked_joints:
+        model, geom_model = _lock(model, geom_model, locked_joints, urdf_path)
+    geom_model.addAllCollisionPairs()
+    if srdf_path is not None:
+        srdf_path = Path(srdf_path)
+        if not srdf_path.is_file():
+            raise PlanningError(f"robot SRDF not found: {srdf_path}")
+        try:
+            pin.removeCollisionPairs(model, geom_model, str(srdf_path))
+        except (RuntimeError, ValueError, OSError) as exc:
+            raise PlanningError(f"cannot read robot SRDF {srdf_path}: {exc}") from exc
+    return Kinematics(model, geom_model)
+
+
+def _lock(model, geom_model, locked: Mapping[str, float], where: Path):
+    q_ref = pin.neutral(model)
+    ids = []
+    for name, value in locked.items():
+        if not model.existJointName(name):
+            raise PlanningError(f"{where}: cannot lock joint {name!r}: no such joint")
+        jid = model.getJointId(name)
+        joint = model.joints[jid]
+        if joint.nq != 1:
+            raise PlanningError(
+                f"{where}: cannot lock joint {name!r}: it has {joint.nq} coordinates"
+            )
+        q_ref[joint.idx_q] = float(value)
+        ids.append(jid)
+    return pin.buildReducedModel(model, geom_model, ids, q_ref)
+
+
+def _joint_infos(model, data) -> tuple[JointInfo, ...]:
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    infos = []
+    for i in range(1, model.njoints):
+        joint = model.joints[i]
+        name = str(model.names[i])
+        if joint.nq != 1 or joint.nv != 1 or joint.idx_q != i - 1:
+            raise PlanningError(
+                f"joint {name!r} ({joint.shortname()}) is not supported: only revolute joints "
+                "with limits and prismatic joints are (a 'continuous' joint needs finite "
+                "limits: declare it 'revolute')"
+            )
+        S = np.asarray(data.joints[i].S, dtype=float).reshape(6)
+        linear, angular = S[:3], S[3:]
+        if np.linalg.norm(angular) > 0.5 and np.linalg.norm(linear) < 1e-12:
+            kind, axis = "revolute", angular
+        elif np.linalg.norm(linear) > 0.5 and np.linalg.norm(angular) < 1e-12:
+            kind, axis = "prismatic", linear
+        else:
+            raise PlanningError(f"joint {name!r} ({joint.shortname()}) is not supported")
+        lower = float(model.lowerPositionLimit[i - 1])
+        upper = float(model.upperPositionLimit[i - 1])
+        if not (abs(lower) < _NO_LIMIT and abs(upper) < _NO_LIMIT and lower < upper):
+            raise PlanningError(
+                f"joint {name!r} has no finite position limits (got [{lower}, {upper}])"
+            )
+        infos.append(
+            JointInfo(
+                name=name,
+                kind=kind,
+                axis=_readonly(axis / np.linalg.norm(axis)),
+                lower=lower,
+                upper=upper,
+                parent=int(model.parents[i]),
+                T_parent_joint=_readonly(model.jointPlacements[i].homogeneous),
+            )
+        )
+    return tuple(infos)
+
+
+def _geometry_info(model, gobj) -> GeometryInfo:
+    geom = gobj.geometry
+    link = str(model.frames[gobj.parentFrame].name)
+    vertices = None
+    if hasattr(geom, "halfSide"):
+        kind, params = "box", tuple(2.0 * float(v) for v in geom.halfSide)
+    elif type(geom).__name__ == "Sphere":
+        kind, params = "sphere", (float(geom.radius),)
+    elif type(geom).__name__ in ("Cylinder", "Capsule", "Cone"):
+        kind = type(geom).__name__.lower()
+        params = (float(geom.radius), 2.0 * float(geom.halfLength))
+    elif hasattr(geom, "vertices") or hasattr(geom, "points"):
+        raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
+        kind, params = "convex", ()
+        vertices = _hull_vertices(np.asarray(raw, dtype=float).reshape(-1, 3), gobj.name)
+    else:
+        raise PlanningError(
+            f"link {link!r}: collision geometry {gobj.name!r} of type "
+            f"{type(geom).__name__} is not supported"
+        )
+    return GeometryInfo(
+        name=str(gobj.name),
+        link=link,
+        joint=int(gobj.parentJoint),
+        T_joint_geometry=_readonly(gobj.placement.homogeneous),
+        kind=kind,
+        params=params,
+        vertices=vertices,
+    )
+
+
+def _hull_vertices(points: np.ndarray, name: str) -> np.ndarray:
+    try:
+        hull = ConvexHull(points)
+    except (QhullError, ValueError) as exc:
+        raise PlanningError(f"collision mesh {name!r} is degenerate (flat or empty)") from exc
+    return _readonly(points[hull.vertices])
+
+
+def _readonly(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a

@@ -1,0 +1,21 @@
+# Demo scene for the arm6: a table in front of the robot and a two-board shelf beside it.
+frame: world
+obstacles:
+  - name: table
+    box: {size: [0.60, 1.00, 0.40]}
+    position: [0.65, 0.0, 0.20]
+  - name: shelf_board_low
+    box: {size: [0.36, 0.36, 0.02]}
+    position: [0.0, 0.68, 0.45]
+  - name: shelf_board_high
+    box: {size: [0.36, 0.36, 0.02]}
+    position: [0.0, 0.68, 0.80]
+  - name: shelf_back
+    box: {size: [0.36, 0.02, 0.90]}
+    position: [0.0, 0.87, 0.45]
+  - name: shelf_side_left
+    box: {size: [0.02, 0.38, 0.90]}
+    position: [-0.19, 0.68, 0.45]
+  - name: shelf_side_right
+    box: {size: [0.02, 0.38, 0.90]}
+    position: [0.19, 0.68, 0.45]

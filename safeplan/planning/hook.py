@@ -1,0 +1,192 @@
+"""The pipeline hook: one object that answers every safety question a planner asks.
+
+Section 4 of the planning issue. :class:`SafetyChecker` wraps the state checker
+(:mod:`.validity`) and the certified motion validator (:mod:`.motion`) behind
+four calls that any planner can use, OMPL or not: ``is_valid(q)``,
+``check_motion(q1, q2)``, ``certify_path(path)`` and ``clearance(q)``. Inputs are
+validated here; the ``*_trusted`` variants skip that for planner callbacks.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.errors import InvalidInputError
+from safeplan.planning.bodies import AttachedObject, Obstacle
+from safeplan.planning.motion import CertificationSettings, MotionCertifier
+from safeplan.planning.robot_model import RobotModel
+from safeplan.planning.validity import ValidityChecker
+
+__all__ = ["PathCertificate", "SafetyChecker"]
+
+
+@dataclass(frozen=True)
+class PathCertificate:
+    """Verdict of :meth:`SafetyChecker.certify_path`.
+
+    Attributes:
+        valid: True when every waypoint is in limits and every straight edge between
+            consecutive waypoints is certified collision-free.
+        edges: number of edges of the path.
+        first_invalid_edge: index ``i`` of the first rejected edge (``path[i] -> path[i+1]``),
+            or of the rejected waypoint for a one-point path; None when valid.
+        message: why the path was rejected ("" when valid).
+    """
+
+    valid: bool
+    edges: int
+    first_invalid_edge: int | None
+    message: str
+
+
+class SafetyChecker:
+    """Collision safety of a robot holding an object among obstacles.
+
+    Args:
+        robot: the robot model.
+        obstacles: the scene (:class:`Obstacle` values or ``(name, geometry, T_world)``).
+        attached: the held object (its inflated geometry), or None.
+        settings: certified validator settings.
+
+    Attributes:
+        robot: the robot model.
+        validity: the state checker.
+        motion: the certified motion validator.
+    """
+
+    def __init__(
+        self,
+        robot: RobotModel,
+        obstacles: Sequence[Obstacle] = (),
+        attached: AttachedObject | None = None,
+        settings: CertificationSettings | None = None,
+    ) -> None:
+        self.robot = robot
+        self.validity = ValidityChecker(robot, obstacles, attached)
+        self.motion = MotionCertifier(self.validity, settings)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names in configuration order."""
+        return self.robot.joint_names
+
+    @property
+    def state_checks(self) -> int:
+        """State validity checks so far."""
+        return self.validity.state_checks
+
+    @property
+    def motion_checks(self) -> int:
+        """Certified edge checks so far."""
+        return self.motion.motion_checks
+
+    def reset_counters(self) -> None:
+        """Zero the check counters."""
+        self.validity.state_checks = 0
+        self.motion.motion_checks = 0
+        self.motion.evaluations = 0
+
+    def is_valid(self, q: ArrayLike) -> bool:
+        """True when ``q`` is within the joint limits and collision-free.
+
+        Raises:
+            InvalidInputError: wrong length or non-finite values.
+        """
+        q = self.robot.configuration(q, "q")
+        return self.robot.limit_violation(q) is None and self.validity.is_valid(q)
+
+    def check_motion(self, q1: ArrayLike, q2: ArrayLike) -> bool:
+        """True when the straight joint-space segment ``q1 -> q2`` is certified free.
+
+        Raises:
+            InvalidInputError: wrong length or non-finite values.
+        """
+        q1 = self.robot.configuration(q1, "q1")
+        q2 = self.robot.configuration(q2, "q2")
+        if self.robot.limit_violation(q1) or self.robot.limit_violation(q2):
+            return False
+        return self.motion.check_motion(q1, q2)
+
+    def is_valid_trusted(self, q: np.ndarray) -> bool:
+        """:meth:`is_valid` without input checks: (dof,) float array inside the limits."""
+        return self.validity.is_valid(q)
+
+    def check_motion_trusted(self, q1: np.ndarray, q2: np.ndarray) -> bool:
+        """:meth:`check_motion` without input checks."""
+        return self.motion.check_motion(q1, q2)
+
+    def certify_path(self, path: ArrayLike) -> PathCertificate:
+        """Certify a joint path from any planner, edge by edge (straight segments).
+
+        Raises:
+            InvalidInputError: not an (m, dof) array of finite values with m >= 1.
+        """
+        P = self._path(path)
+        edges = len(P) - 1
+        for i, q in enumerate(P):
+            why = self.robot.limit_violation(q)
+            if why:
+                edge = min(i, max(edges - 1, 0))
+                return PathCertificate(False, edges, edge, f"waypoint {i}: {why}")
+        if edges == 0:
+            if self.validity.is_valid(P[0]):
+                return PathCertificate(True, 0, None, "")
+            return PathCertificate(False, 0, 0, "waypoint 0 is in collision")
+        for i in range(edges):
+            if not self.motion.check_motion(P[i], P[i + 1]):
+                return PathCertificate(False, edges, i, f"edge {i} could not be certified free")
+        return PathCertificate(True, edges, None, "")
+
+    def clearance(self, q: ArrayLike) -> float:
+        """Smallest signed distance (m) between any checked pair at ``q`` (< 0: overlap).
+
+        ``inf`` when nothing is checked (no obstacles, no self-collision pairs).
+        """
+        q = self.robot.configuration(q, "q")
+        return self.validity.clearance(q)[0]
+
+    def closest_pair(self, q: ArrayLike) -> tuple[float, tuple[str, str] | None]:
+        """:meth:`clearance` and the names of the two bodies that realise it."""
+        q = self.robot.configuration(q, "q")
+        d, p = self.validity.clearance(q)
+        return d, (self.validity.pair_label(p) if p >= 0 else None)
+
+    def clearance_profile(
+        self, path: ArrayLike, step_rad: float = 0.02
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance along a path, sampled at least every ``step_rad`` (max joint change).
+
+        Returns:
+            ``(s, d)``: (k,) cumulative joint-space arc length (rad) and (k,) clearance (m).
+        """
+        P = self._path(path)
+        if not step_rad > 0:
+            raise InvalidInputError("must be positive", where="step_rad")
+        pts = [P[0]]
+        for a, b in itertools.pairwise(P):
+            n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_rad)))
+            for k in range(1, n + 1):
+                pts.append(a + (b - a) * (k / n))
+        Q = np.array(pts)
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(Q, axis=0), axis=1))])
+        d = np.array([self.validity.clearance(q)[0] for q in Q])
+        return s, d
+
+    def _path(self, path: ArrayLike) -> np.ndarray:
+        try:
+            P = np.array(path, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError("expected an (m, dof) array", where="path") from exc
+        if P.ndim != 2 or P.shape[1] != self.robot.dof or P.shape[0] < 1:
+            raise InvalidInputError(
+                f"expected an (m, {self.robot.dof}) array with m >= 1, got shape {P.shape}",
+                where="path",
+            )
+        if not np.all(np.isfinite(P)):
+            raise InvalidInputError("joint values must be finite", where="path")
+        return P

@@ -1,0 +1,172 @@
+"""The robot as the planner sees it: joints and limits, link geometry as FCL pieces, FK.
+
+Built from the Pinocchio adapter. Each collision geometry of a link becomes one
+convex FCL piece (see :mod:`safeplan.planning.bodies` for why curved primitives
+are replaced by circumscribed polytopes). Nothing Pinocchio-specific leaks out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.adapters.pinocchio_ import FrameInfo, JointInfo, Kinematics, load_urdf
+from safeplan.errors import InvalidInputError
+from safeplan.planning.bodies import Piece, shape_pieces
+from safeplan.planning.robots import builtin_robot_files
+
+__all__ = ["LinkPiece", "RobotModel"]
+
+
+@dataclass(frozen=True, eq=False)
+class LinkPiece:
+    """One convex collision piece of a robot link.
+
+    Attributes:
+        name: geometry name (``<link>_<k>``).
+        link: the URDF link it belongs to.
+        joint: the joint that moves it (0 = fixed base).
+        T_joint_piece: (4, 4) placement of the piece frame in the joint frame.
+        piece: the FCL geometry and its polytope vertices (piece frame).
+    """
+
+    name: str
+    link: str
+    joint: int
+    T_joint_piece: np.ndarray
+    piece: Piece
+
+
+class RobotModel:
+    """A fixed-base arm loaded from URDF + SRDF.
+
+    Attributes:
+        name: robot name.
+        joints: joint descriptions (axis, limits, parent, placement), in configuration order.
+        joint_names: names of the actuated joints, in configuration order.
+        lower: (dof,) lower joint limits.
+        upper: (dof,) upper joint limits.
+        link_names: URDF links (including gripper links merged onto a joint).
+        pieces: collision pieces of all links.
+        self_pairs: (i, j) index pairs into ``pieces`` checked for self-collision.
+        source: where the model was loaded from, for messages.
+    """
+
+    def __init__(self, kinematics: Kinematics, source: str = "") -> None:
+        self._kin = kinematics
+        self.name = kinematics.name
+        self.source = source
+        self.joints: tuple[JointInfo, ...] = kinematics.joints
+        self.joint_names = tuple(j.name for j in self.joints)
+        self.lower = _readonly([j.lower for j in self.joints])
+        self.upper = _readonly([j.upper for j in self.joints])
+        self.link_names = tuple(f.name for f in kinematics.frames if f.is_link)
+        self._frames = {f.name: f for f in kinematics.frames}
+        pieces = []
+        for g in kinematics.geometries:
+            piece = shape_pieces(g.kind, g.params, g.vertices)
+            pieces.append(
+                LinkPiece(
+                    name=g.name,
+                    link=g.link,
+                    joint=g.joint,
+                    T_joint_piece=_readonly(g.T_joint_geometry @ piece.T_frame_piece),
+                    piece=piece,
+                )
+            )
+        self.pieces = tuple(pieces)
+        self.self_pairs = kinematics.self_collision_pairs
+        self._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
+
+    @classmethod
+    def from_urdf(
+        cls,
+        urdf: str | Path,
+        srdf: str | Path | None = None,
+        *,
+        package_dirs: Sequence[str | Path] = (),
+        locked_joints: Mapping[str, float] | None = None,
+    ) -> RobotModel:
+        """Load any URDF (+ SRDF); see :func:`safeplan.adapters.pinocchio_.load_urdf`."""
+        kin = load_urdf(urdf, srdf, package_dirs=package_dirs, locked_joints=locked_joints)
+        return cls(kin, source=str(urdf))
+
+    @classmethod
+    def builtin(cls, name: str) -> RobotModel:
+        """A robot shipped with safeplan (``arm6``) or from an extra (``panda``)."""
+        files = builtin_robot_files(name)
+        kin = load_urdf(
+            files.urdf,
+            files.srdf,
+            package_dirs=files.package_dirs,
+            locked_joints=files.locked_joints,
+        )
+        return cls(kin, source=f"builtin:{name}")
+
+    @property
+    def dof(self) -> int:
+        """Number of joints (configuration size)."""
+        return len(self.joints)
+
+    def frame(self, name: str) -> FrameInfo:
+        """The named frame (link or fixed frame); InvalidInputError lists the links if unknown."""
+        try:
+            return self._frames[name]
+        except KeyError:
+            raise InvalidInputError(
+                f"robot {self.name!r} has no link or frame {name!r}; links: "
+                + ", ".join(self.link_names),
+                where="link",
+            ) from None
+
+    def configuration(self, q: ArrayLike, where: str = "q") -> np.ndarray:
+        """``q`` as a (dof,) float array, after checking its length and finiteness.
+
+        Raises:
+            InvalidInputError: e.g. ``start: expected 6 joint values, got 5``.
+        """
+        try:
+            arr = np.array(q, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError("expected a list of joint values", where=where) from exc
+        if arr.ndim != 1 or arr.shape[0] != self.dof:
+            got = arr.shape[0] if arr.ndim == 1 else f"shape {arr.shape}"
+            raise InvalidInputError(f"expected {self.dof} joint values, got {got}", where=where)
+        if not np.all(np.isfinite(arr)):
+            raise InvalidInputError("joint values must be finite", where=where)
+        return arr
+
+    def limit_violation(self, q: np.ndarray) -> str | None:
+        """A message naming the first joint of ``q`` outside its limits, or None."""
+        for j, v in zip(self.joints, q, strict=True):
+            if v < j.lower or v > j.upper:
+                return (
+                    f"joint {j.name!r} = {v:.6g} outside its limits [{j.lower:.6g}, {j.upper:.6g}]"
+                )
+        return None
+
+    def joint_placements(self, q: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(dof + 1, 4, 4) world transforms of the base (index 0) and every joint frame.
+
+        Args:
+            q: (dof,) configuration, trusted.
+            out: optional buffer whose index 0 holds the identity; by default an internal
+                buffer is reused, so copy the result to keep it.
+        """
+        return self._kin.joint_placements(q, self._buffer if out is None else out)
+
+    def frame_pose(self, q: ArrayLike, frame: str) -> np.ndarray:
+        """(4, 4) world pose of ``frame`` at configuration ``q``."""
+        info = self.frame(frame)
+        J = self.joint_placements(self.configuration(q))
+        return J[info.joint] @ info.T_joint_frame
+
+
+def _readonly(a) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a

@@ -1,0 +1,444 @@
+"""Task files: robot + scene + grasped object with sensed contacts + start/goal.
+
+The glue of the whole pipeline (planning issue, section 5)::
+
+    sensing (link frame) --pose stage--> nominal grasp + polytope
+        --margins stage--> inflated geometry (none / padding / swept)
+        --> AttachedObject on the link --> SafetyChecker --> OMPL plan
+
+Format (YAML or JSON; paths relative to the task file)::
+
+    robot: {urdf: robots/arm6/arm6.urdf, srdf: robots/arm6/arm6.srdf}   # or {builtin: arm6}
+    scene: scene.yaml             # safeplan scene or MoveIt PlanningScene YAML (optional)
+    grasp: {link: tool0, object: {box: {size: [0.12, 0.08, 0.05]}},
+            sensing: contacts.json, touching: [finger_left, finger_right]}
+    start: [0, 0, 0, 0, 0, 0]     # or request: request.yaml (MoveIt MotionPlanRequest)
+    goal: [1.2, -0.4, 0.6, 0, 0.5, 0]
+    planner: RRTConnect
+    time_limit: 10
+    seed: 1
+    inflation: swept
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from safeplan.errors import InvalidInputError
+from safeplan.io.files import read_document
+
+__all__ = [
+    "Grasp",
+    "PreparedGrasp",
+    "Task",
+    "TaskRun",
+    "load_task",
+    "prepare_grasp",
+    "read_motion_request",
+    "run_task",
+    "scene_obstacles",
+    "task_from_dict",
+]
+
+_TASK_FIELDS = (
+    "robot", "scene", "grasp", "start", "goal", "request", "planner", "time_limit",
+    "seed", "inflation", "name", "description", "simplify",
+)  # fmt: skip
+_GRASP_FIELDS = ("link", "object", "sensing", "touching")
+
+
+@dataclass(frozen=True, eq=False)
+class Grasp:
+    """An object held by a link, known from sensing in that link's frame.
+
+    Attributes:
+        link: the holding frame.
+        shape: the object's shape (object frame).
+        scenario: the sensing scenario; its features are in the link frame.
+        touching: links allowed to touch the object.
+    """
+
+    link: str
+    shape: object
+    scenario: object
+    touching: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """A validated planning task.
+
+    Attributes:
+        robot: the :class:`~safeplan.planning.robot_model.RobotModel`.
+        scene: the :class:`~safeplan.collision.scene.Scene` or None.
+        grasp: the held object or None.
+        start: (dof,) start configuration.
+        goal: (dof,) goal configuration.
+        planner: OMPL planner name.
+        time_limit_s: planning time limit.
+        seed: OMPL seed or None.
+        inflation: ``none``, ``padding`` or ``swept``.
+        simplify: simplify (and re-certify) the path.
+        source: file the task came from.
+    """
+
+    robot: object
+    scene: object
+    grasp: Grasp | None
+    start: np.ndarray
+    goal: np.ndarray
+    planner: str = "RRTConnect"
+    time_limit_s: float = 10.0
+    seed: int | None = 1
+    inflation: str = "swept"
+    simplify: bool = True
+    source: str = ""
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedGrasp:
+    """The grasp after the pose and margins stages.
+
+    Attributes:
+        bounds: :class:`~safeplan.pose.PoseBounds` of the object in the link frame.
+        margins: the :class:`~safeplan.margins.margin.MarginModel`.
+        inflated: the :class:`~safeplan.margins.inflate.InflatedGeometry` used.
+        attached: the :class:`~safeplan.planning.bodies.AttachedObject` given to the checker.
+    """
+
+    bounds: object
+    margins: object
+    inflated: object
+    attached: object
+
+
+@dataclass(frozen=True, eq=False)
+class TaskRun:
+    """A planned task.
+
+    Attributes:
+        task: the task.
+        result: the :class:`~safeplan.planning.planner.PlanResult`.
+        grasp: the prepared grasp (None without one).
+        checker: the :class:`~safeplan.planning.hook.SafetyChecker` that certified it.
+        inflation: the inflation mode used.
+    """
+
+    task: Task
+    result: object
+    grasp: PreparedGrasp | None
+    checker: object
+    inflation: str
+
+    def to_json(self) -> dict:
+        """The ``safeplan plan --json`` document."""
+        r = self.result
+        doc = {
+            "status": r.status.value,
+            "joint_names": list(r.joint_names),
+            "path": r.path.tolist(),
+            "planning_time_s": r.planning_time_s,
+            "total_time_s": r.total_time_s,
+            "min_clearance_m": r.min_clearance_m,
+            "certified": bool(r.certified),
+            "message": r.message,
+            "planner": r.planner,
+            "state_checks": r.state_checks,
+            "motion_checks": r.motion_checks,
+            "inflation": self.inflation,
+            "object_pose_in_link": None,
+        }
+        if self.grasp is not None:
+            nom = self.grasp.bounds.nominal
+            doc["object_pose_in_link"] = {
+                "link": self.task.grasp.link,
+                "position": nom.position.tolist(),
+                "rotation": nom.rotation.tolist(),
+            }
+            doc["padding_m"] = float(self.grasp.margins.padding.padding_m)
+        return doc
+
+
+# ---------------------------------------------------------------------- loading
+def _resolve(base: Path, value, where: str) -> Path:
+    if not isinstance(value, str) or not value:
+        raise InvalidInputError("expected a file path", where=where)
+    p = Path(value)
+    return p if p.is_absolute() else base / p
+
+
+def _robot(spec, base: Path):
+    from safeplan.planning.robot_model import RobotModel
+
+    if not isinstance(spec, Mapping):
+        raise InvalidInputError(
+            "expected {builtin: NAME} or {urdf: ..., srdf: ...}", where='field "robot"'
+        )
+    unknown = sorted(set(spec) - {"builtin", "urdf", "srdf", "package_dirs"})
+    if unknown:
+        raise InvalidInputError(
+            f"unknown field(s) {unknown}; accepted: builtin, urdf, srdf, package_dirs",
+            where='field "robot"',
+        )
+    if "builtin" in spec:
+        return RobotModel.builtin(str(spec["builtin"]))
+    if "urdf" not in spec:
+        raise InvalidInputError("needs 'builtin' or 'urdf'", where='field "robot"')
+    urdf = _resolve(base, spec["urdf"], 'field "robot.urdf"')
+    srdf = _resolve(base, spec["srdf"], 'field "robot.srdf"') if spec.get("srdf") else None
+    dirs = [_resolve(base, d, 'field "robot.package_dirs"') for d in spec.get("package_dirs", [])]
+    return RobotModel.from_urdf(urdf, srdf, package_dirs=dirs)
+
+
+def _configuration(value, robot, where: str) -> np.ndarray:
+    return robot.configuration(value, where=where)
+
+
+def read_motion_request(
+    path: str | Path, joint_names: Sequence[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Start and goal from a MoveIt MotionPlanRequest YAML, matched by joint name.
+
+    ``start_state.joint_state`` gives the start, ``goal_constraints[0].joint_constraints``
+    the goal. Joints the request names but the robot model does not have (such as
+    the Panda's locked fingers) are ignored.
+
+    Raises:
+        InvalidInputError: missing sections, or a model joint the request does not set.
+    """
+    path = Path(path)
+    doc = read_document(path)
+    where = str(path)
+    if not isinstance(doc, Mapping):
+        raise InvalidInputError("expected a MotionPlanRequest mapping", where=where)
+    try:
+        js = doc["start_state"]["joint_state"]
+        start_map = dict(zip(js["name"], js["position"], strict=True))
+        jc = doc["goal_constraints"][0]["joint_constraints"]
+        goal_map = {c["joint_name"]: c["position"] for c in jc}
+    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        raise InvalidInputError(
+            "needs start_state.joint_state {name, position} and "
+            f"goal_constraints[0].joint_constraints [{{joint_name, position}}] ({exc!r})",
+            where=where,
+        ) from exc
+    out = []
+    for label, m in (("start_state", start_map), ("goal_constraints[0]", goal_map)):
+        missing = [j for j in joint_names if j not in m]
+        if missing:
+            raise InvalidInputError(f"{label} does not set joint(s) {missing}", where=where)
+        try:
+            out.append(np.array([float(m[j]) for j in joint_names]))
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"{label}: joint positions must be numbers", where=where
+            ) from exc
+    return out[0], out[1]
+
+
+def _grasp(spec, base: Path) -> Grasp:
+    from safeplan.geometry import shape_from_spec
+    from safeplan.io.scenario import load_scenario, scenario_from_dict
+
+    if not isinstance(spec, Mapping):
+        raise InvalidInputError(
+            "expected a mapping with link, object, sensing", where='field "grasp"'
+        )
+    unknown = sorted(set(spec) - set(_GRASP_FIELDS))
+    if unknown:
+        raise InvalidInputError(
+            f"unknown field(s) {unknown}; accepted: {list(_GRASP_FIELDS)}", where='field "grasp"'
+        )
+    link = spec.get("link")
+    if not isinstance(link, str) or not link:
+        raise InvalidInputError("the holding link's name is required", where='field "grasp.link"')
+    sensing = spec.get("sensing")
+    if isinstance(sensing, Mapping):
+        scen = scenario_from_dict(sensing, base)
+    elif isinstance(sensing, str):
+        scen = load_scenario(_resolve(base, sensing, 'field "grasp.sensing"'))
+    else:
+        raise InvalidInputError(
+            "a scenario file or an inline scenario is required", where='field "grasp.sensing"'
+        )
+    if scen.space != "se3":
+        raise InvalidInputError("a grasp needs 3-D (se3) sensing", where='field "grasp.sensing"')
+    if scen.frame is not None and scen.frame != link:
+        raise InvalidInputError(
+            f"the sensing data are in frame {scen.frame!r}, but the object is held by {link!r}",
+            where='field "grasp.sensing"',
+        )
+    if spec.get("object") is not None:
+        shape = shape_from_spec(spec["object"], where='field "grasp.object"', base_dir=base)
+    elif scen.object_shape is not None:
+        shape = scen.object_shape
+    else:
+        raise InvalidInputError(
+            "the object's shape is needed (here or in the sensing file)",
+            where='field "grasp.object"',
+        )
+    touching = spec.get("touching", [])
+    if not isinstance(touching, list) or not all(isinstance(t, str) for t in touching):
+        raise InvalidInputError("expected a list of link names", where='field "grasp.touching"')
+    return Grasp(link, shape, scen, tuple(touching))
+
+
+def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
+    """Validate a task document (already parsed).
+
+    Raises:
+        InvalidInputError / PlanningError: naming the field.
+    """
+    from safeplan.margins.inflate import INFLATION_MODES
+
+    base = Path(base_dir)
+    if not isinstance(doc, Mapping):
+        raise InvalidInputError("a task file must be a mapping", where=source or "task")
+    unknown = sorted(set(doc) - set(_TASK_FIELDS))
+    if unknown:
+        raise InvalidInputError(
+            f"unknown field(s) {unknown}; accepted: {list(_TASK_FIELDS)}", where="task"
+        )
+    if "robot" not in doc:
+        raise InvalidInputError("missing", where='field "robot"')
+    robot = _robot(doc["robot"], base)
+    scene = None
+    if doc.get("scene") is not None:
+        from safeplan.collision.scene import load_scene, scene_from_dict
+
+        if isinstance(doc["scene"], Mapping):
+            scene = scene_from_dict(doc["scene"], base, source="task scene")
+        else:
+            scene = load_scene(_resolve(base, doc["scene"], 'field "scene"'))
+    grasp = _grasp(doc["grasp"], base) if doc.get("grasp") is not None else None
+    if grasp is not None:
+        robot.frame(grasp.link)  # raises if the link does not exist
+        known = set(robot.link_names)
+        bad = [t for t in grasp.touching if t not in known]
+        if bad:
+            raise InvalidInputError(f"unknown link(s) {bad}", where='field "grasp.touching"')
+    if doc.get("request") is not None:
+        if "start" in doc or "goal" in doc:
+            raise InvalidInputError(
+                "give either request or start/goal, not both", where='field "request"'
+            )
+        start, goal = read_motion_request(
+            _resolve(base, doc["request"], 'field "request"'), robot.joint_names
+        )
+    else:
+        for k in ("start", "goal"):
+            if k not in doc:
+                raise InvalidInputError(
+                    "missing (or give request: a MoveIt MotionPlanRequest)", where=f'field "{k}"'
+                )
+        start, goal = doc["start"], doc["goal"]
+    start = _configuration(start, robot, 'field "start"')
+    goal = _configuration(goal, robot, 'field "goal"')
+    inflation = doc.get("inflation", "swept")
+    if inflation not in INFLATION_MODES:
+        raise InvalidInputError(
+            f"unknown inflation {inflation!r}; accepted: {list(INFLATION_MODES)}",
+            where='field "inflation"',
+        )
+    tl = doc.get("time_limit", 10.0)
+    if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not np.isfinite(tl) or tl <= 0:
+        raise InvalidInputError("must be a positive number of seconds", where='field "time_limit"')
+    seed = doc.get("seed", 1)
+    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed <= 0):
+        raise InvalidInputError("must be a positive integer", where='field "seed"')
+    planner = doc.get("planner", "RRTConnect")
+    if not isinstance(planner, str):
+        raise InvalidInputError("must be a planner name", where='field "planner"')
+    simplify = doc.get("simplify", True)
+    if not isinstance(simplify, bool):
+        raise InvalidInputError("must be true or false", where='field "simplify"')
+    return Task(
+        robot, scene, grasp, start, goal, planner, float(tl), seed, inflation, simplify, source
+    )
+
+
+def load_task(path: str | Path) -> Task:
+    """Load and validate a task file."""
+    path = Path(path)
+    doc = read_document(path)
+    try:
+        return task_from_dict(doc, path.parent, source=str(path))
+    except InvalidInputError as exc:
+        if exc.where and exc.where.startswith(str(path)):
+            raise
+        raise InvalidInputError(
+            str(exc), where=f"{path}: {exc.where}" if exc.where else str(path)
+        ) from None
+
+
+# ---------------------------------------------------------------------- running
+def scene_obstacles(scene) -> tuple:
+    """Planning obstacles (convex hull vertices, scene frame) of a scene (or None)."""
+    from safeplan.planning.bodies import Obstacle
+
+    if scene is None:
+        return ()
+    out = []
+    for ob in scene.obstacles:
+        for i, (shape, T) in enumerate(ob.convex_parts()):
+            name = ob.name if i == 0 else f"{ob.name}#{i}"
+            # curved primitives by circumscribed hulls: FCL's polytope distances are exact
+            out.append(Obstacle(name, np.asarray(shape.hull_vertices(), float), T))
+    return tuple(out)
+
+
+def prepare_grasp(grasp: Grasp, inflation: str = "swept") -> PreparedGrasp:
+    """Pose stage + margins stage for a grasp: the object ready to attach.
+
+    Raises:
+        InconsistentDataError: contradicting sensing data.
+        UnboundedError: the sensing leaves a pose direction free (no finite inflation).
+    """
+    from safeplan.margins.inflate import inflate
+    from safeplan.margins.margin import MarginModel
+    from safeplan.planning.bodies import AttachedObject
+    from safeplan.pose import compute_pose_bounds
+
+    pb = compute_pose_bounds(grasp.scenario, length_scale=float(grasp.shape.radius_m))
+    model = MarginModel.build(pb.polytope, grasp.shape, pb.nominal.rotation)
+    geo = inflate(model, inflation)
+    attached = AttachedObject(
+        grasp.link,
+        pb.nominal.homogeneous(),
+        [np.asarray(p.hull_vertices(), float) for p in geo.pieces],
+        touching=grasp.touching,
+    )
+    return PreparedGrasp(pb, model, geo, attached)
+
+
+def run_task(
+    task: Task,
+    inflation: str | None = None,
+    edge_checking: str = "certified",
+    time_limit_s: float | None = None,
+    seed: int | None = None,
+) -> TaskRun:
+    """Plan ``task`` (optionally overriding its inflation mode, time limit or seed)."""
+    from safeplan.planning.hook import SafetyChecker
+    from safeplan.planning.planner import plan
+
+    mode = inflation or task.inflation
+    grasp = prepare_grasp(task.grasp, mode) if task.grasp is not None else None
+    checker = SafetyChecker(
+        task.robot, scene_obstacles(task.scene), grasp.attached if grasp else None
+    )
+    result = plan(
+        checker,
+        task.start,
+        task.goal,
+        planner=task.planner,
+        time_limit_s=time_limit_s or task.time_limit_s,
+        seed=seed if seed is not None else task.seed,
+        simplify=task.simplify,
+        edge_checking=edge_checking,
+    )
+    return TaskRun(task, result, grasp, checker, mode)
