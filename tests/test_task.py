@@ -1,0 +1,116 @@
+"""Task files: loading, MoveIt motion requests, and every error path."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+
+from safeplan.cli.demo_cmd import demo_task_path
+from safeplan.errors import InvalidInputError, PlanningError, SafeplanError
+from safeplan.planning.task import load_task, read_motion_request
+
+
+@pytest.fixture
+def demo_dir(tmp_path):
+    src = demo_task_path().parent
+    for f in src.iterdir():
+        shutil.copy(f, tmp_path / f.name)
+    return tmp_path
+
+
+def _write(d, doc, name="task.yaml"):
+    p = d / name
+    p.write_text(yaml.safe_dump(doc))
+    return p
+
+
+def _demo_doc(d):
+    return yaml.safe_load((d / "task.yaml").read_text())
+
+
+def test_demo_task_loads(demo_dir):
+    task = load_task(demo_dir / "task.yaml")
+    assert task.robot.dof == 6 and task.grasp.link == "tool0"
+    assert task.inflation == "swept" and len(task.scene.obstacles) == 6
+
+
+def test_request_yaml_sets_start_and_goal_by_name_ignoring_extra_joints(demo_dir):
+    task = load_task(demo_dir / "task.yaml")
+    names = list(task.robot.joint_names)
+    req = {
+        "start_state": {
+            "joint_state": {
+                "name": [*reversed(names), "finger_joint1"],
+                "position": [*reversed([float(v) for v in task.start]), 0.04],
+            }
+        },
+        "goal_constraints": [
+            {
+                "joint_constraints": [
+                    {"joint_name": n, "position": float(v)}
+                    for n, v in zip(names, task.goal, strict=True)
+                ]
+            }
+        ],
+    }
+    (demo_dir / "request.yaml").write_text(yaml.safe_dump(req))
+    doc = _demo_doc(demo_dir)
+    del doc["start"], doc["goal"]
+    doc["request"] = "request.yaml"
+    t2 = load_task(_write(demo_dir, doc, "t2.yaml"))
+    np.testing.assert_allclose(t2.start, task.start)
+    np.testing.assert_allclose(t2.goal, task.goal)
+    req["goal_constraints"][0]["joint_constraints"].pop()
+    (demo_dir / "request.yaml").write_text(yaml.safe_dump(req))
+    with pytest.raises(InvalidInputError, match=r"goal_constraints\[0\] does not set joint"):
+        read_motion_request(demo_dir / "request.yaml", names)
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"bogus": 1}, r"unknown field\(s\) \['bogus'\]"),
+        ({"robot": None}, 'field "robot"'),
+        ({"inflation": "huge"}, r"unknown inflation 'huge'"),
+        ({"start": [0, 0, 0]}, r"start"),
+        ({"goal": [0, 0, 0, 0, 0, float("nan")]}, r"goal"),
+        ({"time_limit": -1}, r'field "time_limit"'),
+        ({"seed": 0}, r'field "seed"'),
+        ({"robot": {"builtin": "nosuchbot"}}, r"nosuchbot"),
+        ({"scene": "missing_scene.yaml"}, r"file not found"),
+    ],
+)
+def test_task_errors_name_the_field(demo_dir, change, match):
+    doc = {**_demo_doc(demo_dir), **change}
+    with pytest.raises(SafeplanError, match=match):
+        load_task(_write(demo_dir, doc))
+
+
+def test_grasp_errors(demo_dir):
+    doc = _demo_doc(demo_dir)
+    bad = {**doc, "grasp": {**doc["grasp"], "link": "no_such_link"}}
+    with pytest.raises(SafeplanError, match="no_such_link"):
+        load_task(_write(demo_dir, bad))
+    bad = {**doc, "grasp": {**doc["grasp"], "touching": ["ghost_finger"]}}
+    with pytest.raises(InvalidInputError, match=r"unknown link\(s\) \['ghost_finger'\]"):
+        load_task(_write(demo_dir, bad))
+    scen = json.loads((demo_dir / "contacts.json").read_text())
+    scen["frame"] = "wrist_3_link"
+    (demo_dir / "contacts.json").write_text(json.dumps(scen))
+    with pytest.raises(InvalidInputError, match="frame 'wrist_3_link'.*held by 'tool0'"):
+        load_task(_write(demo_dir, doc))
+
+
+def test_malformed_task_file_and_urdf(demo_dir):
+    p = demo_dir / "broken.yaml"
+    p.write_text("robot: {builtin: arm6\nstart: [")
+    with pytest.raises(InvalidInputError, match="malformed YAML"):
+        load_task(p)
+    (demo_dir / "bad.urdf").write_text("<robot name='x'><link name='a'></robot")
+    doc = {**_demo_doc(demo_dir), "robot": {"urdf": "bad.urdf"}}
+    with pytest.raises((PlanningError, InvalidInputError), match="bad.urdf"):
+        load_task(_write(demo_dir, doc))
