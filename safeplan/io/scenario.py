@@ -72,7 +72,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
     """
     if not isinstance(doc, Mapping):
         raise InvalidInputError("a scenario must be a JSON/YAML object with a 'features' list")
-    unknown = sorted(set(doc) - set(_TOP_FIELDS))
+    unknown = sorted(set(doc) - set(_TOP_FIELDS), key=repr)
     if unknown:
         raise InvalidInputError(
             f"unknown field(s) {unknown}; accepted: {list(_TOP_FIELDS)}", where="scenario"

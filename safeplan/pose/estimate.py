@@ -121,8 +121,8 @@ def build_polytope(batches: Sequence[FeatureBatch], projected, chart: Chart) -> 
 
 
 def _check_feasible(P: PosePolytope, nominal_fits: bool) -> None:
-    if not P.is_empty:
-        return
+    if P.contains(P.x_nominal, tol=0.0) or not P.is_empty:
+        return  # the nominal pose is a witness: no LP needed
     feats = sorted({r.feature for r in P.rows})
     conflict = list(feats)
     if len(feats) <= 200:

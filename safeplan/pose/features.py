@@ -29,40 +29,42 @@ _MODEL_FIELDS = {
 }
 
 
-def _vector(value, dim: int, where: str, name: str) -> np.ndarray:
+def _floats(value, where_f: str, what: str) -> np.ndarray:
+    """``value`` as a float array; booleans, strings and unrepresentable numbers refused."""
     try:
-        arr = np.asarray(value, dtype=float)
+        arr = np.asarray(value)
     except (TypeError, ValueError) as exc:
-        raise InvalidInputError(
-            f"expected {dim} numbers, got {value!r}", where=f'{where}, field "{name}"'
-        ) from exc
+        raise InvalidInputError(f"expected {what}, got {value!r}", where=where_f) from exc
+    if arr.dtype.kind not in "iuf":
+        # bool, str, None, nested or too-large ints (object arrays) are not numbers
+        raise InvalidInputError(f"expected {what}, got {value!r}", where=where_f)
+    return arr.astype(float)
+
+
+def _vector(value, dim: int, where: str, name: str) -> np.ndarray:
+    where_f = f'{where}, field "{name}"'
+    arr = _floats(value, where_f, f"{dim} numbers")
     if arr.shape != (dim,):
-        raise InvalidInputError(
-            f"expected {dim} numbers, got shape {arr.shape}", where=f'{where}, field "{name}"'
-        )
+        raise InvalidInputError(f"expected {dim} numbers, got shape {arr.shape}", where=where_f)
     if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(
-            "values must be finite (no NaN or inf)", where=f'{where}, field "{name}"'
-        )
+        raise InvalidInputError("values must be finite (no NaN or inf)", where=where_f)
     return arr
 
 
 def _unit_vector(value, dim: int, where: str, name: str) -> np.ndarray:
     arr = _vector(value, dim, where, name)
-    norm = float(np.linalg.norm(arr))
-    if norm < TOL.zero:
+    big = float(np.max(np.abs(arr)))
+    if big < TOL.zero:
         raise InvalidInputError("must be a non-zero vector", where=f'{where}, field "{name}"')
-    return arr / norm
+    arr = arr / big  # scale first: the norm of a huge vector would overflow to inf
+    return arr / float(np.linalg.norm(arr))
 
 
 def _bound(value, count: int, where: str, name: str) -> np.ndarray:
     where_f = f'{where}, field "bounds.{name}"'
     if value is None:
         raise InvalidInputError(f"missing error bound {name!r}", where=where_f)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"expected a number or {count} numbers", where=where_f) from exc
+    arr = _floats(value, where_f, f"a number or {count} numbers")
     if arr.ndim == 0:
         arr = np.full(count, float(arr))
     if arr.shape != (count,):
@@ -142,9 +144,11 @@ class Feature:
         where = f"feature {index}"
         if not isinstance(spec, Mapping):
             raise InvalidInputError(f"expected an object, got {type(spec).__name__}", where=where)
+        if space not in ("se3", "se2"):
+            raise InvalidInputError(f"unknown space {space!r}; accepted: 'se3', 'se2'", where=where)
         dim = 3 if space == "se3" else 2
         allowed = {"kind", "model", "point", "normal", "direction", "bounds", "tilt_param", "name"}
-        unknown = sorted(set(spec) - allowed)
+        unknown = sorted(set(spec) - allowed, key=repr)
         if unknown:
             raise InvalidInputError(
                 f"unknown field(s) {unknown}; accepted: {sorted(allowed)}", where=where
@@ -179,7 +183,7 @@ class Feature:
                 "missing or malformed model element", where=f'{where}, field "model"'
             )
         need = _MODEL_FIELDS[kind]
-        unknown = sorted(set(model_spec) - set(need))
+        unknown = sorted(set(model_spec) - set(need), key=repr)
         if unknown:
             raise InvalidInputError(
                 f"unknown model field(s) {unknown}; a {kind} model takes {list(need)}",
@@ -194,7 +198,11 @@ class Feature:
         if kind == "face":
             model["m"] = _unit_vector(model_spec["normal"], dim, where, "model.normal")
             off = model_spec["offset"]
-            if isinstance(off, bool) or not isinstance(off, (int, float)) or not np.isfinite(off):
+            try:
+                ok = not isinstance(off, bool) and np.isfinite(float(off))
+            except (TypeError, ValueError, OverflowError):
+                ok = False
+            if not ok or not isinstance(off, (int, float, np.integer, np.floating)):
                 raise InvalidInputError(
                     "expected a finite number", where=f'{where}, field "model.offset"'
                 )
@@ -225,7 +233,7 @@ class Feature:
         if not isinstance(bounds_spec, Mapping):
             raise InvalidInputError("missing error bounds", where=f'{where}, field "bounds"')
         needed = dict(feat_model.bounds)
-        unknown = sorted(set(bounds_spec) - set(needed))
+        unknown = sorted(set(bounds_spec) - set(needed), key=repr)
         if unknown:
             raise InvalidInputError(
                 f"unknown bound(s) {unknown}; this feature takes {sorted(needed)}",

@@ -201,7 +201,9 @@ def _free_directions(Jr: np.ndarray, length_scale: float, n: int) -> np.ndarray:
         return np.eye(n)
     scale = np.ones(n)
     scale[3 if n == 6 else 2 :] = 1.0 / length_scale  # compare rotations as L * rad
-    _, s, Vt = np.linalg.svd(Jr * scale[None, :])
+    # full V is needed for the null space; a full U (M x M) is not
+    M = Jr * scale[None, :]
+    _, s, Vt = np.linalg.svd(M, full_matrices=M.shape[0] < M.shape[1])
     smax = s[0] if s.size else 0.0
     rank = int(np.sum(s > 1e-8 * max(smax, TOL.zero)))
     V = Vt[rank:] * scale[None, :]

@@ -108,7 +108,8 @@ class PosePolytope:
         """
         if self.m == 0:
             return np.eye(self.n)
-        _, s, Vt = np.linalg.svd(self.A)
+        # full V is needed for the null space; a full U (m x m) is not
+        _, s, Vt = np.linalg.svd(self.A, full_matrices=self.m < self.n)
         smax = s[0] if s.size else 0.0
         rank = int(np.sum(s > TOL.null_space * max(smax, 1.0)))
         if rank < self.n:

@@ -97,13 +97,15 @@ def tilt_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ``e1 = unit(n x z)`` (``unit(n x x)`` when ``|n x z| < 1e-6``), ``e2 = n x e1``.
     """
     n = np.asarray(n, dtype=float)
-    a = np.cross(n, np.array([0.0, 0.0, 1.0]))
-    na = np.linalg.norm(a, axis=-1, keepdims=True)
-    alt = np.cross(n, np.array([1.0, 0.0, 0.0]))
-    use_alt = na < TOL.axis_pole
-    a = np.where(use_alt, alt, a)
-    e1 = a / np.linalg.norm(a, axis=-1, keepdims=True)
-    e2 = np.cross(n, e1)
+    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
+    zero = np.zeros_like(nx)
+    a = np.stack([ny, -nx, zero], -1)  # n x z, written out: np.cross is slow on small arrays
+    na = np.sqrt(nx * nx + ny * ny)[..., None]
+    alt = np.stack([zero, nz, -ny], -1)  # n x x
+    a = np.where(na < TOL.axis_pole, alt, a)
+    e1 = a / np.sqrt(np.sum(a * a, -1, keepdims=True))
+    ax, ay, az = e1[..., 0], e1[..., 1], e1[..., 2]
+    e2 = np.stack([ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax], -1)
     return e1, e2
 
 

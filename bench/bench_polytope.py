@@ -1,0 +1,340 @@
+"""Benchmark of the pose stage (issue section 10): polytope construction and support queries.
+
+1. Construction of the pose polytope from 10, 100 and 1000 sensed features of a box
+   (seeded ``box_features``: 6 faces + 2 edges, then random kinds), end to end
+   (``compute_pose_bounds(...)`` then ``.polytope``) and split by stage: validation,
+   nominal pose (``nominal.estimate_nominal``), Appendix IV projection
+   (``projection.project_nominal``), constraint stacking (``estimate.build_polytope``)
+   and the feasibility LP (``PosePolytope.chebyshev``).
+2. 10,000 support queries ``max c . x`` on the polytope of 6 faces + 2 edges with
+   ``PosePolytope.support(C)`` (one batch call on a fresh polytope, so the vertex
+   enumeration is included) against a loop of ``scipy.optimize.linprog(method="highs")``
+   on the same polytope in the same run. The linprog loop is timed on a subset of the
+   directions and extrapolated linearly to 10,000 (the report says so); the answers
+   are compared on that subset.
+
+Targets: <= 30 us per feature at 1000 features; batch support >= 300x faster than the
+linprog loop with answers equal to 1e-9.
+
+Run: ``python bench/bench_polytope.py`` (about a minute) or ``--quick`` (a few seconds).
+Timings are best-of-``repeat`` wall-clock times on this machine; treat them as orders
+of magnitude.
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import time
+from collections.abc import Callable
+
+import numpy as np
+from scipy.optimize import linprog
+from scipy.spatial import HalfspaceIntersection
+
+from safeplan.pose import PosePolytope, compute_pose_bounds
+from safeplan.pose.charts import make_chart
+from safeplan.pose.estimate import build_polytope
+from safeplan.pose.features import Feature, group_features
+from safeplan.pose.nominal import estimate_nominal
+from safeplan.pose.projection import project_nominal
+from safeplan.pose.synthetic import FEATURE_KINDS, box_features, random_pose
+
+SIZE_M = (0.12, 0.08, 0.05)
+PER_FEATURE_TARGET_US = 30.0
+RATIO_TARGET = 300.0
+DIFF_TARGET = 1e-9
+
+
+def best_of(fn: Callable[[], object], repeat: int) -> float:
+    """Smallest wall-clock time of ``repeat`` calls, seconds."""
+    best = np.inf
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def box_specs(n_features: int, seed: int) -> list[dict]:
+    """Feature dicts of a randomly posed box: 6 faces + 2 edges, then random kinds."""
+    rng = np.random.default_rng(seed)
+    pose = random_pose(rng)
+    kinds = ["face"] * 6 + ["edge"] * 2
+    kinds += [str(k) for k in rng.choice(FEATURE_KINDS, max(n_features - len(kinds), 0))]
+    return box_features(rng, SIZE_M, pose, kinds[:n_features])
+
+
+def bench_construction(n_features: int, repeat: int) -> dict:
+    specs = box_specs(n_features, seed=n_features)
+    feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+
+    def end_to_end():
+        return compute_pose_bounds(feats).polytope
+
+    P = end_to_end()  # warm-up (imports, first HiGHS instance) and the reference result
+    pb = compute_pose_bounds(feats)
+    L = pb.length_scale_m
+    batches = tuple(group_features(feats))
+    nom = estimate_nominal(feats, batches, "wahba", L)
+    local = make_chart("local", nom.pose)
+    projected = tuple(project_nominal(b, local, L)[:2] for b in batches)
+
+    def validate():
+        return [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+
+    def nominal():
+        return estimate_nominal(feats, tuple(group_features(feats)), "wahba", L)
+
+    def projection():
+        return [project_nominal(b, local, L) for b in batches]
+
+    def constraints():
+        return build_polytope(batches, projected, local)
+
+    Q = constraints()
+
+    def feasibility():
+        return PosePolytope(Q.A, Q.b, Q.x_nominal, Q.chart).chebyshev
+
+    def free_directions():
+        # not part of .polytope, but every extent / support / --json query needs it
+        return PosePolytope(Q.A, Q.b, Q.x_nominal, Q.chart).free_directions
+
+    times = {
+        "validate": best_of(validate, repeat),
+        "nominal": best_of(nominal, repeat),
+        "projection": best_of(projection, repeat),
+        "constraints": best_of(constraints, repeat),
+        "feasibility": best_of(feasibility, repeat),
+        "free_directions": best_of(free_directions, repeat),
+        "total": best_of(end_to_end, repeat),
+    }
+    return {"n": n_features, "rows": P.m, "bounded": P.bounded, "times": times}
+
+
+def bench_support(n_queries: int, n_linprog: int, repeat: int) -> dict:
+    specs = box_specs(8, seed=8)  # 6 faces + 2 edges
+    feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+    P0 = compute_pose_bounds(feats).polytope
+    A, b = np.asarray(P0.A), np.asarray(P0.b)
+    rng = np.random.default_rng(1)
+    C = rng.normal(size=(n_queries, P0.n))
+    C /= np.linalg.norm(C, axis=1, keepdims=True)
+
+    def fresh() -> PosePolytope:
+        return PosePolytope(A, b, P0.x_nominal, P0.chart)
+
+    fresh().support(C[:10])  # warm-up of imports
+    # cold: a new polytope per run, so chebyshev, free directions and qhull are included
+    t_cold = best_of(lambda: fresh().support(C), repeat)
+    warm = fresh()
+    ours = warm.support(C)
+    t_warm = best_of(lambda: warm.support(C), repeat)
+    n_vertices = warm.vertices().shape[0]
+
+    sub = C[:n_linprog]
+    ref = np.empty(n_linprog)
+    t0 = time.perf_counter()
+    for i, c in enumerate(sub):
+        res = linprog(c=-c, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"linprog failed on direction {i}: {res.message}")
+        ref[i] = -res.fun
+    t_lp_sub = time.perf_counter() - t0
+    t_lp = t_lp_sub * n_queries / n_linprog
+
+    # the warm-started HiGHS path of support() (used above TOL.max_vertex_rows rows)
+    lp_pol = fresh()
+    lp_pol.support(sub[:5], method="lp")
+    t0 = time.perf_counter()
+    ours_lp = lp_pol.support(sub, method="lp")
+    t_highs = (time.perf_counter() - t0) * n_queries / n_linprog
+
+    return {
+        "rows": P0.m,
+        "vertices": n_vertices,
+        "n_queries": n_queries,
+        "n_linprog": n_linprog,
+        "t_cold": t_cold,
+        "t_warm": t_warm,
+        "t_lp": t_lp,
+        "t_lp_sub": t_lp_sub,
+        "t_highs": t_highs,
+        "diff": float(np.max(np.abs(ours[:n_linprog] - ref))),
+        "diff_highs": float(np.max(np.abs(ours_lp - ref))),
+    }
+
+
+def bench_support_large(n_features: int, n_queries: int, n_sub: int) -> dict:
+    """Support on a polytope of many features: ``auto``, forced ``vertices`` and plain qhull.
+
+    ``auto`` and the linprog loop are timed on ``n_sub`` directions of a polytope whose
+    cached set-up (Chebyshev centre, free directions) is done first and timed apart.
+    """
+    specs = box_specs(n_features, seed=n_features)
+    feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+    P0 = compute_pose_bounds(feats).polytope
+    A, b = np.asarray(P0.A), np.asarray(P0.b)
+    rng = np.random.default_rng(2)
+    C = rng.normal(size=(n_queries, P0.n))
+    C /= np.linalg.norm(C, axis=1, keepdims=True)
+    sub = C[:n_sub]
+
+    def fresh() -> PosePolytope:
+        return PosePolytope(A, b, P0.x_nominal, P0.chart)
+
+    P = fresh()
+    t0 = time.perf_counter()
+    centre, _ = P.chebyshev
+    _ = P.free_directions
+    t_setup = time.perf_counter() - t0
+    uses_vertices = P._vertices is not None  # the path support(method="auto") takes
+    t0 = time.perf_counter()
+    ours_auto = P.support(sub)
+    t_auto = (time.perf_counter() - t0) * n_queries / n_sub
+
+    forced = fresh()
+    t0 = time.perf_counter()
+    ours_v = forced.support(C, method="vertices")
+    t_forced = time.perf_counter() - t0
+
+    # qhull on every row: what "auto" would do without the TOL.max_vertex_rows cap
+    t0 = time.perf_counter()
+    V = HalfspaceIntersection(np.hstack([A, -b[:, None]]), centre).intersections
+    V = np.unique(np.round(V, 10), axis=0)
+    ours_q = np.max(C @ V.T, axis=1)
+    t_qhull = time.perf_counter() - t0
+
+    ref = np.empty(n_sub)
+    t0 = time.perf_counter()
+    for i, c in enumerate(sub):
+        res = linprog(c=-c, A_ub=A, b_ub=b, bounds=(None, None), method="highs")
+        if res.status != 0:
+            raise RuntimeError(f"linprog failed on direction {i}: {res.message}")
+        ref[i] = -res.fun
+    t_lp = (time.perf_counter() - t0) * n_queries / n_sub
+    return {
+        "n": n_features,
+        "rows": P0.m,
+        "auto_path": "vertices" if uses_vertices else "LP per direction",
+        "t_setup": t_setup,
+        "t_auto": t_auto,
+        "t_forced": t_forced,
+        "n_forced": forced.vertices().shape[0],
+        "t_qhull": t_qhull,
+        "n_qhull": V.shape[0],
+        "t_lp": t_lp,
+        "diff_auto": float(np.max(np.abs(ours_auto - ref))),
+        "diff_forced": float(np.max(np.abs(ours_v[:n_sub] - ref))),
+        "diff_qhull": float(np.max(np.abs(ours_q[:n_sub] - ref))),
+    }
+
+
+def _ok(flag: bool) -> str:
+    return "yes" if flag else "**no**"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and queries")
+    args = parser.parse_args(argv)
+    repeat = 1 if args.quick else 5
+    n_queries, n_linprog = (2000, 60) if args.quick else (10_000, 300)
+
+    print(f"# bench_polytope ({'quick' if args.quick else 'full'} run)")
+    print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
+    print()
+    print(f"## Polytope construction (best of {repeat}, milliseconds)")
+    print()
+    print(
+        "| features | rows | validate | nominal | projection | constraints | feasibility LP "
+        "| total | us / feature | target <= 30 us | free directions |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|---:|")
+    for n in (10, 100, 1000):
+        r = bench_construction(n, repeat)
+        t = r["times"]
+        per = t["total"] / n * 1e6
+        target = _ok(per <= PER_FEATURE_TARGET_US) if n == 1000 else "-"
+        print(
+            f"| {n} | {r['rows']} | {t['validate'] * 1e3:.2f} | {t['nominal'] * 1e3:.2f} "
+            f"| {t['projection'] * 1e3:.2f} | {t['constraints'] * 1e3:.2f} "
+            f"| {t['feasibility'] * 1e3:.2f} | {t['total'] * 1e3:.2f} | {per:.1f} | {target} "
+            f"| {t['free_directions'] * 1e3:.2f} |"
+        )
+    print()
+    print("total = compute_pose_bounds(features).polytope on validated features. The stage")
+    print("columns are timed separately; validation and free directions (the boundedness")
+    print("test that extents, support and --json run first) are not part of total.")
+    print()
+
+    s = bench_support(n_queries, n_linprog, repeat)
+    ratio = s["t_lp"] / s["t_cold"]
+    print(
+        f"## Support queries: {s['n_queries']} directions, polytope of 6 faces + 2 edges "
+        f"({s['rows']} rows, {s['vertices']} vertices)"
+    )
+    print()
+    print("| method | time for all queries | per query | speed-up vs linprog | max abs diff |")
+    print("|---|---:|---:|---:|---:|")
+    print(
+        f"| linprog(method='highs') loop (timed on {s['n_linprog']}, extrapolated) "
+        f"| {s['t_lp']:.2f} s | {s['t_lp'] / s['n_queries'] * 1e6:.0f} us | 1x | reference |"
+    )
+    print(
+        f"| PosePolytope.support(C), fresh polytope (incl. vertex enumeration) "
+        f"| {s['t_cold'] * 1e3:.2f} ms | {s['t_cold'] / s['n_queries'] * 1e6:.2f} us "
+        f"| {ratio:.0f}x | {s['diff']:.1e} |"
+    )
+    print(
+        f"| PosePolytope.support(C), vertices cached "
+        f"| {s['t_warm'] * 1e3:.2f} ms | {s['t_warm'] / s['n_queries'] * 1e6:.2f} us "
+        f"| {s['t_lp'] / s['t_warm']:.0f}x | {s['diff']:.1e} |"
+    )
+    print(
+        f"| PosePolytope.support(C, method='lp'), warm-started HiGHS (timed on "
+        f"{s['n_linprog']}, extrapolated) | {s['t_highs']:.2f} s "
+        f"| {s['t_highs'] / s['n_queries'] * 1e6:.0f} us | {s['t_lp'] / s['t_highs']:.0f}x "
+        f"| {s['diff_highs']:.1e} |"
+    )
+    print()
+    print(
+        f"Targets: speed-up >= {RATIO_TARGET:.0f}x: {_ok(ratio >= RATIO_TARGET)} "
+        f"(fresh polytope); answers equal to {DIFF_TARGET:g}: {_ok(s['diff'] <= DIFF_TARGET)} "
+        f"(compared on the {s['n_linprog']} linprog directions)."
+    )
+    print()
+    n_sub = max(n_linprog // 3, 10)
+    print(f"## Support on larger polytopes ({n_queries} directions)")
+    print()
+    print(
+        f"auto and the linprog loop timed on {n_sub} directions and extrapolated; auto's "
+        "one-off set-up (Chebyshev LP, free directions) is timed apart; vertices and qhull "
+        "timed on all directions. diff = max abs difference from linprog on the "
+        f"{n_sub} directions."
+    )
+    print()
+    print("| features | rows | method | time | diff |")
+    print("|---:|---:|---|---:|---:|")
+    for n in (100, 1000):
+        r = bench_support_large(n, n_queries, n_sub)
+        head = f"| {n} | {r['rows']} "
+        print(f"{head}| linprog loop | {r['t_lp']:.2f} s | reference |")
+        print(
+            f"{head}| support(C) auto -> {r['auto_path']} | {r['t_auto']:.2f} s "
+            f"(+ set-up {r['t_setup'] * 1e3:.0f} ms) | {r['diff_auto']:.1e} |"
+        )
+        print(
+            f"{head}| support(C, method='vertices') ({r['n_forced']} vertices) "
+            f"| {r['t_forced'] * 1e3:.0f} ms | {r['diff_forced']:.1e} |"
+        )
+        print(
+            f"{head}| qhull on all rows ({r['n_qhull']} vertices) | {r['t_qhull'] * 1e3:.0f} ms "
+            f"| {r['diff_qhull']:.1e} |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
