@@ -18,6 +18,7 @@ import numpy as np
 
 from safeplan.errors import InvalidInputError
 from safeplan.pose.kinds import FACE_POLAR, KINDS, KindModel
+from safeplan.pose.rotations import tilt_axes
 from safeplan.tolerances import TOL
 
 __all__ = ["Feature", "FeatureBatch", "group_features"]
@@ -284,6 +285,8 @@ def group_features(features: Sequence[Feature]) -> list[FeatureBatch]:
         data = {"p": np.array([f.point for f in fs])}
         if fs[0].direction is not None:
             data["n"] = np.array([f.direction for f in fs])
+            if fs[0].space == "se3":
+                data["e1"], data["e2"] = tilt_axes(data["n"])
         for key in ("m", "u", "d"):
             if key in fs[0].model:
                 data[key] = np.array([f.model[key] for f in fs])

@@ -87,8 +87,9 @@ class KindModel:
     """Base of a feature kind. Subclasses fill the class attributes and four methods.
 
     Array arguments of the methods are stacked over the k features of the kind:
-    ``data`` is a dict of arrays (``p`` sensed points, ``n`` sensed unit vectors,
-    ``m`` model unit vectors, ``u`` model points, ``d`` model plane offsets).
+    ``data`` is a dict of arrays (``p`` sensed points, ``n`` sensed unit vectors
+    with their tilt axes ``e1``, ``e2``, ``m`` model unit vectors, ``u`` model
+    points, ``d`` model plane offsets).
     """
 
     name: str = ""
@@ -185,9 +186,10 @@ class FacePointNormal(KindModel):
         if polar:
             self.sense = ("offset", "alpha", "beta")
 
-    def _tilt_axes(self, n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _tilt_axes(self, data: dict) -> tuple[np.ndarray, np.ndarray]:
+        n = data["n"]
         if not self.polar:
-            return tilt_axes(n)
+            return data["e1"], data["e2"]
         _, beta = _polar(n)
         a1 = np.stack([-np.sin(beta), np.cos(beta), np.zeros_like(beta)], -1)
         return a1, np.broadcast_to(np.array([0.0, 0.0, 1.0]), n.shape)
@@ -195,8 +197,8 @@ class FacePointNormal(KindModel):
     def motion(self, data, R_y, t_y):
         n = data["n"]
         k = n.shape[0]
-        e1, e2 = tilt_axes(n)
-        a1, a2 = self._tilt_axes(n)
+        e1, e2 = data["e1"], data["e2"]
+        a1, a2 = self._tilt_axes(data)
         z = _zeros3(k)
         omega = _stack_axes(k, z, a1, a2, z, z, n)
         tau = _stack_axes(k, n, z, z, e1, e2, z)
@@ -210,9 +212,8 @@ class FacePointNormal(KindModel):
             a1, b1 = _polar(n_pred)
             tilts = np.stack([a1 - a0, _wrap(b1 - b0)], -1)
         else:
-            e1, e2 = tilt_axes(n)
             a = _rotvec_between(n, n_pred)
-            tilts = np.stack([np.sum(a * e1, -1), np.sum(a * e2, -1)], -1)
+            tilts = np.stack([np.sum(a * data["e1"], -1), np.sum(a * data["e2"], -1)], -1)
         offset = (data["d"] - np.sum(n_pred * (p - t), -1)) / np.sum(n_pred * n, -1)
         return np.column_stack([offset, tilts])
 
@@ -267,7 +268,7 @@ class EdgePointDirection(KindModel):
     def motion(self, data, R_y, t_y):
         n = data["n"]
         k = n.shape[0]
-        e1, e2 = tilt_axes(n)
+        e1, e2 = data["e1"], data["e2"]
         z = _zeros3(k)
         omega = _stack_axes(k, z, z, e1, e2, z, n)
         tau = _stack_axes(k, e1, e2, z, z, n, z)
@@ -279,7 +280,7 @@ class EdgePointDirection(KindModel):
         base = t + data["u"] @ R.T
         lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
         q = base + lam[:, None] * n_pred
-        e1, e2 = tilt_axes(n)
+        e1, e2 = data["e1"], data["e2"]
         a = _rotvec_between(n, n_pred)
         return np.column_stack(
             [

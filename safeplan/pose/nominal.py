@@ -55,36 +55,39 @@ def weighted_residuals(batches: Sequence[FeatureBatch], R: np.ndarray, t: np.nda
     return np.concatenate([(b.model.residual(b.data, R, t) / b.eps).reshape(-1) for b in batches])
 
 
-def _vector_pairs(features: Sequence[Feature]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _vector_pairs(batches: Sequence[FeatureBatch]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Model vectors a (object frame), sensed vectors b and weights for Wahba."""
     a, b, w = [], [], []
-    for f in features:
-        if f.direction is not None:
-            a.append(f.model["m"])
-            b.append(f.direction)
-            w.append(1.0 / float(np.mean(f.eps[-2:] if f.space == "se3" else f.eps[-1:])) ** 2)
-    verts = [f for f in features if f.kind == "vertex"]
-    if len(verts) >= 2:
-        U = np.array([f.model["u"] for f in verts])
-        P = np.array([f.point for f in verts])
-        ws = np.array([1.0 / float(np.mean(f.eps)) ** 2 for f in verts])
-        cu = np.average(U, axis=0, weights=ws)
-        cp = np.average(P, axis=0, weights=ws)
-        for ui, pi, wi in zip(U - cu, P - cp, ws, strict=True):
-            lu = float(np.linalg.norm(ui))
-            if lu > TOL.zero:
-                # a vertex offset of length l fixes direction to about eps / l radians
-                a.append(ui / lu)
-                b.append(pi / max(float(np.linalg.norm(pi)), TOL.zero))
-                w.append(wi * lu**2)
-    d = features[0].point.shape[0]
-    return np.array(a).reshape(-1, d), np.array(b).reshape(-1, d), np.array(w)
+    for bt in batches:
+        if "n" in bt.data:
+            tilt = bt.eps[:, -2:] if bt.model.space == "se3" else bt.eps[:, -1:]
+            a.append(bt.data["m"])
+            b.append(bt.data["n"])
+            w.append(1.0 / np.mean(tilt, axis=1) ** 2)
+    verts = [bt for bt in batches if bt.model.name == "vertex"]
+    if verts and sum(bt.k for bt in verts) >= 2:
+        U = np.vstack([bt.data["u"] for bt in verts])
+        P = np.vstack([bt.data["p"] for bt in verts])
+        ws = np.concatenate([1.0 / np.mean(bt.eps, axis=1) ** 2 for bt in verts])
+        du = U - np.average(U, axis=0, weights=ws)
+        dp = P - np.average(P, axis=0, weights=ws)
+        lu = np.linalg.norm(du, axis=1)
+        lp = np.maximum(np.linalg.norm(dp, axis=1), TOL.zero)
+        keep = lu > TOL.zero
+        # a vertex offset of length l fixes direction to about eps / l radians
+        a.append(du[keep] / lu[keep, None])
+        b.append(dp[keep] / lp[keep, None])
+        w.append(ws[keep] * lu[keep] ** 2)
+    d = batches[0].data["p"].shape[1]
+    if not a:
+        return np.zeros((0, d)), np.zeros((0, d)), np.zeros(0)
+    return np.vstack(a), np.vstack(b), np.concatenate(w)
 
 
-def _wahba(features: Sequence[Feature]) -> np.ndarray:
+def _wahba(batches: Sequence[FeatureBatch]) -> np.ndarray:
     """Orientation from vector pairs; minimal rotation where they leave freedom."""
-    a, b, w = _vector_pairs(features)
-    d = features[0].point.shape[0]
+    a, b, w = _vector_pairs(batches)
+    d = batches[0].data["p"].shape[1]
     if a.shape[0] == 0:
         return np.eye(d)
     B = (b * w[:, None]).T @ a
@@ -114,19 +117,25 @@ def _any_perp(v: np.ndarray) -> np.ndarray:
 
 
 def _appendix3_rotation(features: Sequence[Feature]) -> np.ndarray:
-    """The report's pairwise rotation-axis construction, averaged over pairs."""
-    pairs = [(f.model["m"], f.direction) for f in features if f.direction is not None]
+    """The report's pairwise rotation-axis construction, averaged over pairs.
+
+    Pairs whose differences ``m - n`` are (nearly) parallel give no axis and are
+    skipped (relative threshold); the pair rotations are averaged as matrices,
+    weighted by ``|k|``, and projected back onto SO(3) (a chordal mean, which has
+    no wrap-around at pi unlike averaging rotation vectors).
+    """
     if features[0].space != "se3":
-        raise InvalidInputError(
-            "the appendix3 method is defined for se3 only", where='field "nominal"'
-        )
-    rots = []
+        raise InvalidInputError("the appendix3 method is defined for se3 only", where='field "nominal"')
+    pairs = [(f.model["m"], f.direction) for f in features if f.direction is not None]
+    acc = np.zeros((3, 3))
+    total = 0.0
     for i in range(len(pairs)):
         for j in range(i + 1, len(pairs)):
             (m1, n1), (m2, n2) = pairs[i], pairs[j]
-            k = np.cross(m1 - n1, m2 - n2)
-            nk = np.linalg.norm(k)
-            if nk < 1e-9:
+            d1, d2 = m1 - n1, m2 - n2
+            k = np.cross(d1, d2)
+            nk = float(np.linalg.norm(k))
+            if nk < 1e-3 * max(float(np.linalg.norm(d1) * np.linalg.norm(d2)), 1e-12) or nk < 1e-12:
                 continue
             k = k / nk
             mp = m1 - (m1 @ k) * k
@@ -134,41 +143,48 @@ def _appendix3_rotation(features: Sequence[Feature]) -> np.ndarray:
             if np.linalg.norm(mp) < 1e-9:
                 mp, npp = m2 - (m2 @ k) * k, n2 - (n2 @ k) * k
             ang = np.arctan2(k @ np.cross(mp, npp), mp @ npp)
-            rots.append(k * ang)
-    if not rots:
+            acc += nk * exp_so3(k * ang)
+            total += nk
+    if total == 0.0:
         raise InvalidInputError(
             "the appendix3 method needs two sensed normals/directions whose differences "
             "m - n are non-zero and not parallel (it fails when a normal is unrotated); "
             "use nominal method 'wahba'",
             where='field "nominal"',
         )
-    return exp_so3(np.mean(rots, axis=0))
+    U, _, Vt = np.linalg.svd(acc / total)
+    return U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
 
 
-def _translation(features: Sequence[Feature], R: np.ndarray) -> np.ndarray:
-    """Least-squares translation from plane, line and point equations (min-norm)."""
-    rows, rhs, wts = [], [], []
+def _translation(batches: Sequence[FeatureBatch], R: np.ndarray) -> np.ndarray:
+    """Weighted least-squares translation from plane, line and point equations (min-norm).
+
+    Faces: ``n . t = n . p - d``; edges: ``(I - n n^T) t = (I - n n^T)(p - R u)``;
+    vertices: ``t = p - R u``. Sensed vectors are used where given, else ``R m``.
+    """
     d = R.shape[0]
-    eye = np.eye(d)
-    for f in features:
-        if f.kind == "face":
-            n = f.direction if f.direction is not None else R @ f.model["m"]
-            rows.append(n[None])
-            rhs.append([n @ f.point - float(f.model["d"])])
-            wts.append([1.0 / f.eps[0]])
-        elif f.kind == "edge":
-            n = f.direction if f.direction is not None else R @ f.model["m"]
-            P = eye - np.outer(n, n)
-            rows.append(P)
-            rhs.append(P @ (f.point - R @ f.model["u"]))
-            wts.append(np.full(d, 1.0 / float(np.mean(f.eps[: d - 1]))))
+    rows, rhs, wts = [], [], []
+    for bt in batches:
+        data, name = bt.data, bt.model.name
+        p = data["p"]
+        if name in ("face", "face_point"):
+            n = data["n"] if "n" in data else data["m"] @ R.T
+            rows.append(n)
+            rhs.append(np.sum(n * p, 1) - data["d"])
+            wts.append(1.0 / bt.eps[:, 0])
+        elif name in ("edge", "edge_point"):
+            n = data["n"] if "n" in data else data["m"] @ R.T
+            P = np.eye(d)[None] - n[:, :, None] * n[:, None, :]  # (k, d, d)
+            rows.append(P.reshape(-1, d))
+            rhs.append(np.einsum("kij,kj->ki", P, p - data["u"] @ R.T).reshape(-1))
+            wts.append(np.repeat(1.0 / np.mean(bt.eps[:, : d - 1], axis=1), d))
         else:
-            rows.append(eye)
-            rhs.append(f.point - R @ f.model["u"])
-            wts.append(1.0 / f.eps[:d])
+            rows.append(np.tile(np.eye(d), (bt.k, 1)))
+            rhs.append((p - data["u"] @ R.T).reshape(-1))
+            wts.append((1.0 / bt.eps[:, :d]).reshape(-1))
     A = np.vstack(rows)
-    y = np.concatenate([np.asarray(r, float) for r in rhs])
-    w = np.concatenate([np.asarray(x, float) for x in wts])
+    y = np.concatenate(rhs)
+    w = np.concatenate(wts)
     sol, *_ = np.linalg.lstsq(A * w[:, None], y * w, rcond=None)
     return sol
 
@@ -182,16 +198,17 @@ def _increment(R: np.ndarray, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray,
     return np.array([[c, -s], [s, c]]) @ R, t + x[:2]
 
 
-def _residual_jacobian(batches, R, t, h: float = 1e-7) -> np.ndarray:
+def _residual_jacobian(batches, R, t, r0=None, h: float = 1e-7) -> np.ndarray:
+    """Forward-difference Jacobian of the weighted residuals in the local chart."""
     d = t.shape[0]
     n = 6 if d == 3 else 3
+    if r0 is None:
+        r0 = weighted_residuals(batches, R, t)
     cols = []
     for i in range(n):
         e = np.zeros(n)
         e[i] = h
-        rp = weighted_residuals(batches, *_increment(R, t, e))
-        rm = weighted_residuals(batches, *_increment(R, t, -e))
-        cols.append((rp - rm) / (2 * h))
+        cols.append((weighted_residuals(batches, *_increment(R, t, e)) - r0) / h)
     return np.column_stack(cols)
 
 
@@ -237,18 +254,18 @@ def estimate_nominal(
     n = 6 if d == 3 else 3
     if method == "appendix3":
         R = _appendix3_rotation(features)
-        t = _translation(features, R)
+        t = _translation(batches, R)
         Jr = _residual_jacobian(batches, R, t)
         return NominalResult(Pose(R, t), method, _free_directions(Jr, length_scale, n), 0)
 
-    R = _wahba(features)
-    t = _translation(features, R)
+    R = _wahba(batches)
+    t = _translation(batches, R)
     r = weighted_residuals(batches, R, t)
     cost = float(r @ r)
     it = 0
     while it < TOL.nominal_iters:
         it += 1
-        Jr = _residual_jacobian(batches, R, t)
+        Jr = _residual_jacobian(batches, R, t, r)
         step, *_ = np.linalg.lstsq(Jr, -r, rcond=1e-10)
         lam = 1.0
         improved = False

@@ -114,6 +114,8 @@ class PosePolytope:
         rank = int(np.sum(s > TOL.null_space * max(smax, 1.0)))
         if rank < self.n:
             return Vt[rank:].copy()
+        if self._paired_rows:
+            return np.zeros((0, self.n))  # every wall has its opposite: full rank is bounded
         rays = []
         lp = self._recession_lp
         for c in np.vstack([np.eye(self.n), -np.eye(self.n)]):
@@ -123,6 +125,13 @@ class PosePolytope:
         if not rays:
             return np.zeros((0, self.n))
         return np.unique(np.round(np.array(rays), 9), axis=0)
+
+    @cached_property
+    def _paired_rows(self) -> bool:
+        """True when every row ``a`` has a row ``-a`` (so the recession cone is the null space)."""
+        key = np.round(self.A / np.linalg.norm(self.A, axis=1, keepdims=True), 9)
+        rows = {tuple(r) for r in key}
+        return all(tuple(-r + 0.0) in rows for r in key)
 
     @property
     def bounded(self) -> bool:

@@ -53,8 +53,11 @@ def project_nominal(
         diff = x_nom - local.coords(R_y, t_y)  # (k, n)
         WJ = w[None, :, None] * J
         Wd = w[None, :] * diff
-        # HPROJ: least-squares step onto the tangent plane (pinv handles rank loss)
-        step = np.einsum("ksn,kn->ks", np.linalg.pinv(WJ), Wd)
+        # HPROJ: least-squares step onto the tangent plane (normal equations; the
+        # symmetry columns of a valid feature are independent)
+        G = np.einsum("kns,knt->kst", WJ, WJ)
+        G += TOL.zero * np.eye(G.shape[-1])
+        step = np.linalg.solve(G, np.einsum("kns,kn->ks", WJ, Wd)[..., None])[..., 0]
         z = np.zeros((batch.k, nvar))
         z[:, m:] = step
         R_y, t_y = model.apply(batch.data, R_y, t_y, z)

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from safeplan.pose.charts import Pose
-from safeplan.pose.features import Feature
+from safeplan.pose.features import Feature, group_features
 from safeplan.pose.rotations import exp_so3, tilt_axes
 
 __all__ = [
@@ -157,13 +157,8 @@ def box_features(
             else:
                 raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
             f = Feature.from_dict(spec)
-            data = {"p": f.point[None]}
-            if f.direction is not None:
-                data["n"] = f.direction[None]
-            for key in ("m", "u", "d"):
-                if key in f.model:
-                    data[key] = np.asarray(f.model[key])[None]
-            r = f.model_kind.residual(data, R, t)[0] / f.eps
+            batch = group_features([f])[0]
+            r = f.model_kind.residual(batch.data, R, t)[0] / f.eps
             if np.all(np.abs(r) <= 1.0):
                 break
         used[
@@ -314,13 +309,8 @@ def polyhedron_features(
             else:
                 raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
             f = Feature.from_dict(spec)
-            data = {"p": f.point[None]}
-            if f.direction is not None:
-                data["n"] = f.direction[None]
-            for key in ("m", "u", "d"):
-                if key in f.model:
-                    data[key] = np.asarray(f.model[key])[None]
-            r = f.model_kind.residual(data, R, t)[0] / f.eps
+            batch = group_features([f])[0]
+            r = f.model_kind.residual(batch.data, R, t)[0] / f.eps
             if np.all(np.abs(r) <= 1.0):
                 break
         used[

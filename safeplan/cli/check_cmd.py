@@ -1,0 +1,63 @@
+"""``safeplan check SCENARIO --scene SCENE``: clearance of the object at its nominal pose.
+
+Exit codes: 0 safe (proven for every pose of the polytope), 1 unsafe or colliding,
+2 invalid input, 3 inconsistent data or unbounded pose.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+__all__ = ["add_arguments", "run"]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Register ``check`` arguments."""
+    parser.add_argument("scenario", help="scenario file (JSON or YAML) with an 'object'")
+    parser.add_argument(
+        "--scene", required=True, help="scene file (safeplan JSON/YAML or MoveIt PlanningScene)"
+    )
+    parser.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="folder holding ROS packages for package:// mesh URIs (repeatable)",
+    )
+    parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+
+
+def _mm(v) -> str:
+    return "         -" if v is None else f"{1e3 * v:10.3f}"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the clearance check and print the report; 0 when safe, 1 otherwise."""
+    from safeplan.cli.margin_cmd import load_margin_model
+    from safeplan.collision import check_clearance, load_scene
+
+    scene = load_scene(args.scene, package_dirs=args.package_dir)
+    bounds, model = load_margin_model(args.scenario)
+    report = check_clearance(model, bounds.nominal.homogeneous(), scene)
+    if args.json:
+        print(json.dumps(report.as_dict(), indent=2, allow_nan=False))
+    else:
+        print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
+        print(
+            f"{'obstacle':<20}{'status':<11}{'test':<13}{'dist mm':>10}{'gap mm':>10}"
+            f"{'margin mm':>10}{'slack mm':>10}"
+        )
+        for o in report.obstacles:
+            print(
+                f"{o.name[:19]:<20}{o.status:<11}{o.decided_by:<13}{_mm(o.distance_m)}"
+                f"{_mm(o.gap_m)}{_mm(o.margin_m)}{_mm(o.slack_m)}"
+            )
+        if report.safe:
+            print("verdict: SAFE: clear of every obstacle at every pose consistent with the data")
+        else:
+            print(
+                f"verdict: {report.status.upper()}: clearance is not proven for every pose "
+                "consistent with the data"
+            )
+    return 0 if report.safe else 1

@@ -1,0 +1,325 @@
+"""Clearance of an uncertain object in a scene: the grasped-part clearance check.
+
+Theory: docs/margins.md, section "Clearance checks".
+
+For each convex obstacle piece ``O`` and the object's convex hull ``K`` at its nominal
+pose, FCL gives the signed distance and witness points, hence a direction ``n`` from
+the object to the obstacle. The gap along ``n`` is recomputed exactly from support
+functions, ``gap = min_{b in O} n . b - max_{a in K} n . a`` (so the test does not rest
+on GJK's accuracy), and compared with the margin along ``n``: at every pose of the
+polytope the object stays in ``{p : n . p <= h_K(n) + margin(n)}``, so
+``gap > margin(n)`` proves the obstacle is never touched (the *directional* test, a
+sufficient condition). Where it fails the swept hull is checked the same way (the
+*swept* test). If the nominal object already touches the obstacle the verdict is
+``colliding``; if neither test proves clearance it is ``unsafe``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.collision.scene import Scene
+from safeplan.errors import InvalidInputError
+from safeplan.geometry.shapes import Shape
+from safeplan.margins.inflate import SweptHull, inflate, swept_hull
+from safeplan.margins.margin import MarginModel
+from safeplan.tolerances import TOL
+
+__all__ = ["STATUSES", "ClearanceReport", "ObstacleClearance", "check_clearance"]
+
+#: verdicts per obstacle, best to worst
+STATUSES = ("safe", "unsafe", "colliding")
+
+
+@dataclass(frozen=True)
+class ObstacleClearance:
+    """Clearance of the uncertain object from one obstacle.
+
+    Attributes:
+        name: the obstacle's name.
+        status: ``"safe"``, ``"unsafe"`` (clearance not proven) or ``"colliding"``
+            (the nominal object touches the obstacle).
+        decided_by: ``"directional"``, ``"swept"`` or ``"nominal"`` (colliding).
+        distance_m: signed distance between the nominal object and the obstacle (FCL).
+        point_object: (3,) witness point on the object, world frame (None if colliding).
+        point_obstacle: (3,) witness point on the obstacle, world frame (None if colliding).
+        normal: (3,) unit separating direction from object to obstacle, world frame.
+        gap_m: separation along ``normal`` from exact support functions.
+        margin_m: the object's margin along ``normal``.
+        slack_m: ``gap_m - margin_m`` (positive: the directional test passes).
+        swept_distance_m: signed distance of the swept hull (None if not checked).
+    """
+
+    name: str
+    status: str
+    decided_by: str
+    distance_m: float
+    point_object: np.ndarray | None = None
+    point_obstacle: np.ndarray | None = None
+    normal: np.ndarray | None = None
+    gap_m: float | None = None
+    margin_m: float | None = None
+    slack_m: float | None = None
+    swept_distance_m: float | None = None
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict (arrays as lists, missing values as None)."""
+
+        def arr(v):
+            return None if v is None else [float(x) for x in v]
+
+        def num(v):
+            return None if v is None else float(v)
+
+        return {
+            "name": self.name,
+            "status": self.status,
+            "decided_by": self.decided_by,
+            "distance_m": float(self.distance_m),
+            "point_object": arr(self.point_object),
+            "point_obstacle": arr(self.point_obstacle),
+            "normal": arr(self.normal),
+            "gap_m": num(self.gap_m),
+            "margin_m": num(self.margin_m),
+            "slack_m": num(self.slack_m),
+            "swept_distance_m": num(self.swept_distance_m),
+        }
+
+
+@dataclass(frozen=True)
+class ClearanceReport:
+    """Clearance of the object from every obstacle of a scene.
+
+    Attributes:
+        safe: True when every obstacle is ``safe``.
+        obstacles: one entry per obstacle, in scene order.
+        T_world_object: (4, 4) nominal object pose used.
+    """
+
+    safe: bool
+    obstacles: tuple[ObstacleClearance, ...]
+    T_world_object: np.ndarray = field(repr=False)
+
+    @property
+    def status(self) -> str:
+        """The worst obstacle status."""
+        return max((o.status for o in self.obstacles), key=STATUSES.index, default="safe")
+
+    def as_dict(self) -> dict:
+        """JSON-ready dict."""
+        return {
+            "safe": bool(self.safe),
+            "status": self.status,
+            "obstacles": [o.as_dict() for o in self.obstacles],
+        }
+
+
+def _transform(T: ArrayLike, where: str) -> np.ndarray:
+    T = np.array(T, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise InvalidInputError(f"expected a finite 4x4 transform, got shape {T.shape}", where)
+    R = T[:3, :3]
+    if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
+        raise InvalidInputError("the rotation part is not a rotation matrix", where)
+    return T
+
+
+def _support_world(shape: Shape, T: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """(k,) support of ``shape`` posed at ``T`` along world directions ``N`` (k, 3)."""
+    return N @ T[:3, 3] + np.atleast_1d(shape.support(N @ T[:3, :3]))
+
+
+def _points_support_world(points: np.ndarray, T: np.ndarray, N: np.ndarray) -> np.ndarray:
+    return N @ T[:3, 3] + np.max((N @ T[:3, :3]) @ points.T, axis=1)
+
+
+def _unit_rows(N: np.ndarray) -> np.ndarray:
+    nrm = np.linalg.norm(N, axis=1)
+    keep = nrm > TOL.zero
+    return N[keep] / nrm[keep, None]
+
+
+def _candidates(n_fcl: np.ndarray | None, T_a: np.ndarray, T_b: np.ndarray) -> np.ndarray:
+    """Separating-direction candidates: FCL's, centre to centre, both frames' axes."""
+    rows = [] if n_fcl is None else [n_fcl]
+    rows.append(T_b[:3, 3] - T_a[:3, 3])
+    rows.extend(T_b[:3, :3].T)
+    rows.extend(-T_b[:3, :3].T)
+    rows.extend(T_a[:3, :3].T)
+    rows.extend(-T_a[:3, :3].T)
+    return _unit_rows(np.array(rows))
+
+
+def _best_direction(score, N0: np.ndarray) -> tuple[np.ndarray, float]:
+    """Direction with the largest ``score`` among ``N0`` and a seeded local refinement.
+
+    FCL's witness points can be off by a fraction of a millimetre (more for some
+    primitive pairs), so its direction only starts the search; any direction gives
+    a valid test, the best one the tightest.
+    """
+    vals = score(N0)
+    k = int(np.argmax(vals))
+    best, best_val = N0[k], float(vals[k])
+    rng = np.random.default_rng(0)
+    for spread in _REFINE_SPREADS_RAD:
+        trial = _unit_rows(best + spread * rng.normal(size=(_REFINE_SAMPLES, 3)))
+        tv = score(trial)
+        j = int(np.argmax(tv))
+        if tv[j] > best_val:
+            best, best_val = trial[j], float(tv[j])
+    return best, best_val
+
+
+def _separation(fcl_, a, b) -> tuple[Any, np.ndarray | None]:
+    """FCL distance and its unit direction from ``a`` to ``b`` (None when degenerate)."""
+    res = fcl_.distance(a, b)
+    diff = res.point_b - res.point_a
+    nrm = float(np.linalg.norm(diff))
+    if nrm <= TOL.zero:
+        return res, None
+    return res, (diff if res.distance_m > 0.0 else -diff) / nrm
+
+
+# local refinement of separating directions: angular spreads (radians) and samples per spread
+_REFINE_SPREADS_RAD = (0.1, 0.03, 0.01, 0.003, 0.001)
+_REFINE_SAMPLES = 12
+
+
+def check_clearance(
+    model: MarginModel,
+    T_world_object: ArrayLike,
+    scene: Scene,
+    swept: SweptHull | None = None,
+) -> ClearanceReport:
+    """Clearance report of the uncertain object at its nominal pose in ``scene``.
+
+    Args:
+        model: the object's margins (shape, pose polytope, nominal rotation in the
+            reference frame).
+        T_world_object: (4, 4) nominal object pose in the scene frame. The reference
+            frame of the polytope is ``T_world_object @ inv(T_ref_object_nominal)``;
+            directions are mapped accordingly.
+        scene: the obstacles.
+        swept: a precomputed ``swept_hull(model)`` (computed on demand otherwise).
+
+    Returns:
+        the report; ``safe`` is proven for every pose of the polytope (linearised
+        pose map with its rigorous rotation remainder).
+
+    Raises:
+        InvalidInputError: ``T_world_object`` is not a rigid transform.
+        UnboundedError: a margin needed is unbounded.
+    """
+    from safeplan.adapters import fcl_
+
+    T_obj = _transform(T_world_object, "T_world_object")
+    # reference frame rotation: R_world_obj = R_world_ref R_nom
+    R_ref_world = model.R_nominal @ T_obj[:3, :3].T
+    shape = model.shape
+    hull_geom = fcl_.collision_object(shape.fcl_geometry(), T_obj)
+    nominal_pieces = None if shape.is_convex else inflate(model, "none").pieces
+    swept_cache: list[SweptHull] = [swept] if swept is not None else []
+
+    def get_swept() -> SweptHull:
+        if not swept_cache:
+            swept_cache.append(swept_hull(model))
+        return swept_cache[0]
+
+    def slack_of(s: Shape, T: np.ndarray):
+        def score(N: np.ndarray) -> np.ndarray:
+            gap = -_support_world(s, T, -N) - _support_world(shape, T_obj, N)
+            return gap - model.margin(N @ R_ref_world.T).margin_m
+
+        return score
+
+    results = []
+    for obstacle in scene.obstacles:
+        parts = [
+            (s, T, fcl_.collision_object(s.fcl_geometry(), T)) for s, T in obstacle.convex_parts()
+        ]
+        best: ObstacleClearance | None = None
+        failed = []
+        colliding = False
+        for s, T, geom in parts:
+            res, n_fcl = _separation(fcl_, hull_geom, geom)
+            n, slack = _best_direction(slack_of(s, T), _candidates(n_fcl, T_obj, T))
+            gap = float(
+                -_support_world(s, T, -n[None])[0] - _support_world(shape, T_obj, n[None])[0]
+            )
+            if gap <= 0.0 and (
+                shape.is_convex
+                or any(
+                    fcl_.collide(fcl_.collision_object(p.fcl_geometry(), T_obj), geom)
+                    for p in nominal_pieces
+                )
+            ):
+                colliding = True
+                failed.append((s, T, geom))
+                entry = ObstacleClearance(obstacle.name, "colliding", "nominal", res.distance_m)
+            else:
+                if slack <= 0.0:
+                    failed.append((s, T, geom))
+                entry = ObstacleClearance(
+                    obstacle.name,
+                    "safe" if slack > 0.0 else "unsafe",
+                    "directional",
+                    res.distance_m,
+                    res.point_a,
+                    res.point_b,
+                    n,
+                    gap,
+                    gap - slack,
+                    slack,
+                )
+            if best is None or _worse(entry, best):
+                best = entry
+        assert best is not None  # an obstacle has at least one part
+        if colliding:
+            results.append(_replace(best, status="colliding", decided_by="nominal"))
+            continue
+        if not failed:
+            results.append(best)
+            continue
+        sw = get_swept()
+        sw_min = np.inf
+        proven = True
+        for s, T, geom in failed:
+            for piece_pts, piece in zip(sw.pieces, sw.shapes(), strict=True):
+                res, n_fcl = _separation(
+                    fcl_, fcl_.collision_object(piece.fcl_geometry(), T_obj), geom
+                )
+                sw_min = min(sw_min, res.distance_m)
+
+                def gap_of(N, s=s, T=T, piece_pts=piece_pts):
+                    return -_support_world(s, T, -N) - _points_support_world(piece_pts, T_obj, N)
+
+                _, gap = _best_direction(gap_of, _candidates(n_fcl, T_obj, T))
+                if gap <= 0.0:
+                    proven = False
+        results.append(
+            _replace(
+                best,
+                status="safe" if proven else "unsafe",
+                decided_by="swept",
+                swept_distance_m=float(sw_min),
+            )
+        )
+    safe = all(r.status == "safe" for r in results)
+    return ClearanceReport(safe, tuple(results), T_obj)
+
+
+def _worse(a: ObstacleClearance, b: ObstacleClearance) -> bool:
+    """Whether entry ``a`` should be reported instead of ``b`` (lower slack or distance)."""
+    ka = (a.slack_m if a.slack_m is not None else -np.inf, a.distance_m)
+    kb = (b.slack_m if b.slack_m is not None else -np.inf, b.distance_m)
+    return ka < kb
+
+
+def _replace(entry: ObstacleClearance, **changes) -> ObstacleClearance:
+    from dataclasses import replace
+
+    return replace(entry, **changes)

@@ -1,0 +1,794 @@
+"""Object and obstacle shapes: exact support functions, containing hulls, FCL geometry.
+
+Theory: "Margins and inflation" (docs/margins.md), the geometry the margin stage
+works on. Every shape lives in its own frame, centred as FCL centres it:
+
+- ``Box``: full side lengths ``size`` (3,), centred.
+- ``Cylinder``: ``radius``, total ``length``, axis along z, centred.
+- ``Cone``: ``radius`` of the base, total ``length``, base at ``z = -length / 2``,
+  apex at ``z = +length / 2`` (FCL's and MoveIt's convention).
+- ``Sphere``: ``radius``, centred.
+- ``Capsule``: ``radius``, ``length`` of the cylindrical part (between the caps), along z.
+- ``Mesh``: a triangle mesh (STL/OBJ/PLY through trimesh), in the file's frame.
+
+Each shape offers its exact support function ``h(u) = max_{q in shape} u . q``
+(meshes: of their convex hull), a polygonal hull that *contains* the shape
+(curved primitives are circumscribed, never inscribed, so every use of the hull is
+on the safe side), ``radius_m`` (the largest distance of a point from the frame
+origin), the Euclidean distance from points to the (convex hull of the) shape,
+and FCL geometry through :mod:`safeplan.adapters.fcl_`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.errors import InvalidInputError, MissingExtraError
+from safeplan.tolerances import TOL
+
+__all__ = [
+    "GROW_HULL_POINTS",
+    "HULL_SEGMENTS",
+    "SHAPE_KINDS",
+    "SPHERE_HULL_POINTS",
+    "Box",
+    "Capsule",
+    "Cone",
+    "Cylinder",
+    "Mesh",
+    "Shape",
+    "Sphere",
+    "minkowski_ball",
+    "shape_from_spec",
+]
+
+#: sides of the polygon circumscribing the circles of cylinders and cones
+HULL_SEGMENTS = 32
+#: points of the polyhedron circumscribing spheres and capsule caps (circumradius +0.75 %)
+SPHERE_HULL_POINTS = 500
+#: points of the polyhedron used to grow hulls by a small pad (circumradius +9.6 %)
+GROW_HULL_POINTS = 42
+
+
+def _as_directions(u: ArrayLike) -> tuple[np.ndarray, bool]:
+    """(k, 3) float array from (3,) or (k, 3) input; flag whether it was a single vector."""
+    arr = np.asarray(u, dtype=float)
+    single = arr.ndim == 1
+    return arr.reshape(-1, 3), single
+
+
+def _out(values: np.ndarray, single: bool) -> float | np.ndarray:
+    return float(values[0]) if single else values
+
+
+@lru_cache(maxsize=8)
+def _circumscribed_polygon(segments: int) -> np.ndarray:
+    """(segments, 2) vertices of a regular polygon whose edges touch the unit circle."""
+    ang = (np.arange(segments) + 0.5) * (2.0 * np.pi / segments)
+    pts = np.stack([np.cos(ang), np.sin(ang)], axis=1) / math.cos(math.pi / segments)
+    pts.setflags(write=False)
+    return pts
+
+
+@lru_cache(maxsize=8)
+def _circumscribed_sphere(points: int) -> np.ndarray:
+    """(points, 3) vertices of a polyhedron containing the unit ball.
+
+    A Fibonacci point set on the unit sphere, scaled so that its hull's nearest
+    facet touches the unit sphere: the hull then contains the ball.
+    """
+    from scipy.spatial import ConvexHull
+
+    i = np.arange(points) + 0.5
+    z = 1.0 - 2.0 * i / points
+    rho = np.sqrt(1.0 - z * z)
+    phi = i * math.pi * (3.0 - math.sqrt(5.0))
+    pts = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    offsets = -ConvexHull(pts).equations[:, 3]
+    pts = pts / float(np.min(offsets))
+    pts.setflags(write=False)
+    return pts
+
+
+def _hull_volume_ok(points: np.ndarray) -> bool:
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return ConvexHull(points).volume > 0.0
+    except (QhullError, ValueError):
+        return False
+
+
+class Shape:
+    """Base class of safeplan shapes (frozen dataclasses); see the module docstring.
+
+    Subclasses implement ``support``, ``hull_vertices``, ``radius_m``,
+    ``distance_to_points``, ``grown``, ``fcl_geometry`` and ``to_spec``.
+    """
+
+    kind: ClassVar[str] = ""
+    #: whether every rotation about the frame origin maps the shape onto itself
+    rotation_invariant: ClassVar[bool] = False
+
+    @property
+    def radius_m(self) -> float:
+        """Largest distance of any point of the shape from its frame origin (metres)."""
+        raise NotImplementedError
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """Exact support function ``max_{q in shape} u . q``.
+
+        Args:
+            u: (3,) or (k, 3) directions, shape frame (any length).
+
+        Returns:
+            a float for one direction, (k,) for many.
+        """
+        raise NotImplementedError
+
+    def hull_vertices(self) -> np.ndarray:
+        """(k, 3) vertices of a convex polyhedron containing the shape, shape frame."""
+        raise NotImplementedError
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """(k,) Euclidean distance from each point (k, 3) to the shape's convex hull (0 inside)."""
+        raise NotImplementedError
+
+    def grown(self, pad_m: float) -> Shape:
+        """A shape of the same kind containing this one grown by ``pad_m`` in every direction.
+
+        Exact (the Minkowski sum with a ball) for spheres and capsules; boxes and
+        cylinders grow their sides by ``pad_m`` (which contains the rounded sum).
+        """
+        raise NotImplementedError
+
+    def fcl_geometry(self) -> Any:
+        """FCL collision geometry of the shape (meshes: the ``Convex`` of their hull)."""
+        raise NotImplementedError
+
+    def convex_pieces(self) -> tuple[np.ndarray, ...]:
+        """Vertex sets (each (k, 3)) whose convex hulls together cover the shape.
+
+        Convex primitives give one piece, their containing hull.
+        """
+        return (self.hull_vertices(),)
+
+    @property
+    def is_convex(self) -> bool:
+        """Whether the shape equals its convex hull (meshes: checked by trimesh)."""
+        return True
+
+    def to_spec(self) -> dict:
+        """The ``{kind: {fields}}`` spec that :func:`shape_from_spec` reads back."""
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Box(Shape):
+    """Box with full side lengths ``size`` (3,), metres, centred on its frame."""
+
+    size: tuple[float, float, float]
+    kind: ClassVar[str] = "box"
+
+    @property
+    def half(self) -> np.ndarray:
+        """(3,) half side lengths."""
+        return np.asarray(self.size, dtype=float) / 2.0
+
+    @property
+    def radius_m(self) -> float:
+        """Half the box's diagonal."""
+        return float(np.linalg.norm(self.half))
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """``sum_i h_i |u_i|`` with ``h`` the half sides."""
+        U, single = _as_directions(u)
+        return _out(np.abs(U) @ self.half, single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """The 8 corners."""
+        signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+        return signs * self.half
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """Distance to the box (0 inside)."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        return np.linalg.norm(np.maximum(np.abs(P) - self.half, 0.0), axis=1)
+
+    def grown(self, pad_m: float) -> Box:
+        """Box with every side pushed out by ``pad_m``."""
+        return Box(tuple(float(s + 2.0 * pad_m) for s in self.size))
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Box``."""
+        from safeplan.adapters import fcl_
+
+        return fcl_.box(self.size)
+
+    def to_spec(self) -> dict:
+        """``{"box": {"size": [...]}}``."""
+        return {"box": {"size": [float(s) for s in self.size]}}
+
+
+@dataclass(frozen=True)
+class Sphere(Shape):
+    """Sphere of ``radius`` metres, centred on its frame."""
+
+    radius: float
+    kind: ClassVar[str] = "sphere"
+    rotation_invariant: ClassVar[bool] = True
+
+    @property
+    def radius_m(self) -> float:
+        """The radius."""
+        return float(self.radius)
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """``radius |u|``."""
+        U, single = _as_directions(u)
+        return _out(self.radius * np.linalg.norm(U, axis=1), single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """A circumscribed polyhedron of ``SPHERE_HULL_POINTS`` vertices."""
+        return self.radius * _circumscribed_sphere(SPHERE_HULL_POINTS)
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """``max(|p| - radius, 0)``."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        return np.maximum(np.linalg.norm(P, axis=1) - self.radius, 0.0)
+
+    def grown(self, pad_m: float) -> Sphere:
+        """Sphere of radius ``radius + pad_m`` (exact)."""
+        return Sphere(float(self.radius + pad_m))
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Sphere``."""
+        from safeplan.adapters import fcl_
+
+        return fcl_.sphere(self.radius)
+
+    def to_spec(self) -> dict:
+        """``{"sphere": {"radius": r}}``."""
+        return {"sphere": {"radius": float(self.radius)}}
+
+
+@dataclass(frozen=True)
+class Cylinder(Shape):
+    """Cylinder of ``radius`` and total ``length`` (metres) along its frame's z axis, centred."""
+
+    radius: float
+    length: float
+    kind: ClassVar[str] = "cylinder"
+
+    @property
+    def radius_m(self) -> float:
+        """Distance from the centre to a rim point."""
+        return float(math.hypot(self.radius, self.length / 2.0))
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """``radius |(u_x, u_y)| + (length / 2) |u_z|``."""
+        U, single = _as_directions(u)
+        val = self.radius * np.hypot(U[:, 0], U[:, 1]) + 0.5 * self.length * np.abs(U[:, 2])
+        return _out(val, single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """A circumscribed prism of ``HULL_SEGMENTS`` sides."""
+        ring = self.radius * _circumscribed_polygon(HULL_SEGMENTS)
+        half = self.length / 2.0
+        top = np.column_stack([ring, np.full(len(ring), half)])
+        bottom = np.column_stack([ring, np.full(len(ring), -half)])
+        return np.vstack([top, bottom])
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """Distance to the solid cylinder (0 inside)."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        d_rho = np.maximum(np.hypot(P[:, 0], P[:, 1]) - self.radius, 0.0)
+        d_z = np.maximum(np.abs(P[:, 2]) - self.length / 2.0, 0.0)
+        return np.hypot(d_rho, d_z)
+
+    def grown(self, pad_m: float) -> Cylinder:
+        """Cylinder with radius and both ends pushed out by ``pad_m``."""
+        return Cylinder(float(self.radius + pad_m), float(self.length + 2.0 * pad_m))
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Cylinder``."""
+        from safeplan.adapters import fcl_
+
+        return fcl_.cylinder(self.radius, self.length)
+
+    def to_spec(self) -> dict:
+        """``{"cylinder": {"radius": r, "length": l}}``."""
+        return {"cylinder": {"radius": float(self.radius), "length": float(self.length)}}
+
+
+@dataclass(frozen=True)
+class Cone(Shape):
+    """Cone: base ``radius`` at ``z = -length/2``, apex at ``z = +length/2`` (metres)."""
+
+    radius: float
+    length: float
+    kind: ClassVar[str] = "cone"
+
+    @property
+    def radius_m(self) -> float:
+        """Distance from the centre to a base rim point (never less than to the apex)."""
+        return float(math.hypot(self.radius, self.length / 2.0))
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """``max(l u_z, -l u_z + radius |(u_x, u_y)|)`` with ``l = length / 2``."""
+        U, single = _as_directions(u)
+        half = self.length / 2.0
+        apex = half * U[:, 2]
+        rim = -half * U[:, 2] + self.radius * np.hypot(U[:, 0], U[:, 1])
+        return _out(np.maximum(apex, rim), single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """The apex and a circumscribed base polygon of ``HULL_SEGMENTS`` sides."""
+        ring = self.radius * _circumscribed_polygon(HULL_SEGMENTS)
+        half = self.length / 2.0
+        base = np.column_stack([ring, np.full(len(ring), -half)])
+        return np.vstack([[0.0, 0.0, half], base])
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """Distance to the solid cone: a 2-D distance to its (rho, z) triangle."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        rho = np.hypot(P[:, 0], P[:, 1])
+        z = P[:, 2]
+        half = self.length / 2.0
+        q = np.stack([rho, z], axis=1)
+        apex = np.array([0.0, half])
+        rim = np.array([self.radius, -half])
+        centre = np.array([0.0, -half])
+        d_slant = _segment_distance_2d(q, rim, apex)
+        d_base = _segment_distance_2d(q, centre, rim)
+        # inside: below the slant line and above the base
+        slant_n = np.array([2.0 * half, self.radius])  # outward normal of the slant edge
+        inside = (z >= -half) & ((q - apex) @ slant_n <= 0.0)
+        return np.where(inside, 0.0, np.minimum(d_slant, d_base))
+
+    def grown(self, pad_m: float) -> Mesh:
+        """The containing hull grown by ``pad_m`` (a cone grown is no cone)."""
+        pts = minkowski_ball(self.hull_vertices(), pad_m)
+        return Mesh.from_points(pts, source=f"cone grown by {pad_m:g} m")
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Cone``."""
+        import fcl
+
+        return fcl.Cone(float(self.radius), float(self.length))
+
+    def to_spec(self) -> dict:
+        """``{"cone": {"radius": r, "length": l}}``."""
+        return {"cone": {"radius": float(self.radius), "length": float(self.length)}}
+
+
+def _point_triangle_distance(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> np.ndarray:
+    """(k,) distance from points ``p`` to triangles ``(a, b, c)``, all (k, 3) (Ericson 5.1.5)."""
+
+    def dot(u, v):
+        return np.einsum("ij,ij->i", u, v)
+
+    ab, ac, ap = b - a, c - a, p - a
+    d1, d2 = dot(ab, ap), dot(ac, ap)
+    bp = p - b
+    d3, d4 = dot(ab, bp), dot(ac, bp)
+    cp = p - c
+    d5, d6 = dot(ab, cp), dot(ac, cp)
+    va = d3 * d6 - d5 * d4
+    vb = d5 * d2 - d1 * d6
+    vc = d1 * d4 - d3 * d2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        denom = va + vb + vc
+        face = a + ab * (vb / denom)[:, None] + ac * (vc / denom)[:, None]
+        on_ab = a + ab * (d1 / (d1 - d3))[:, None]
+        on_ac = a + ac * (d2 / (d2 - d6))[:, None]
+        w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        on_bc = b + (c - b) * w_bc[:, None]
+    conds = [
+        (d1 <= 0) & (d2 <= 0),
+        (d3 >= 0) & (d4 <= d3),
+        (vc <= 0) & (d1 >= 0) & (d3 <= 0),
+        (d6 >= 0) & (d5 <= d6),
+        (vb <= 0) & (d2 >= 0) & (d6 <= 0),
+        (va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0),
+    ]
+    choices = [a, b, on_ab, c, on_ac, on_bc]
+    q = face
+    for cond, choice in zip(reversed(conds), reversed(choices), strict=True):
+        q = np.where(cond[:, None], choice, q)
+    return np.linalg.norm(p - q, axis=1)
+
+
+def _segment_distance_2d(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ab = b - a
+    t = np.clip(((q - a) @ ab) / float(ab @ ab), 0.0, 1.0)
+    return np.linalg.norm(q - (a + t[:, None] * ab), axis=1)
+
+
+@dataclass(frozen=True)
+class Capsule(Shape):
+    """Capsule of ``radius`` with a cylindrical part of ``length`` (metres) along z, centred."""
+
+    radius: float
+    length: float
+    kind: ClassVar[str] = "capsule"
+
+    @property
+    def radius_m(self) -> float:
+        """Distance from the centre to a cap's tip."""
+        return float(self.length / 2.0 + self.radius)
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """``(length / 2) |u_z| + radius |u|``."""
+        U, single = _as_directions(u)
+        val = 0.5 * self.length * np.abs(U[:, 2]) + self.radius * np.linalg.norm(U, axis=1)
+        return _out(val, single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """The circumscribed sphere polyhedron swept along the axis segment."""
+        ball = self.radius * _circumscribed_sphere(SPHERE_HULL_POINTS)
+        shift = np.array([0.0, 0.0, self.length / 2.0])
+        return np.vstack([ball + shift, ball - shift])
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """Distance to the axis segment minus the radius (0 inside)."""
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        half = self.length / 2.0
+        axial = np.clip(P[:, 2], -half, half)
+        d = np.linalg.norm(P - np.column_stack([np.zeros((len(P), 2)), axial]), axis=1)
+        return np.maximum(d - self.radius, 0.0)
+
+    def grown(self, pad_m: float) -> Capsule:
+        """Capsule of radius ``radius + pad_m`` (exact)."""
+        return Capsule(float(self.radius + pad_m), float(self.length))
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Capsule``."""
+        from safeplan.adapters import fcl_
+
+        return fcl_.capsule(self.radius, self.length)
+
+    def to_spec(self) -> dict:
+        """``{"capsule": {"radius": r, "length": l}}``."""
+        return {"capsule": {"radius": float(self.radius), "length": float(self.length)}}
+
+
+def minkowski_ball(points: np.ndarray, pad_m: float) -> np.ndarray:
+    """Vertices whose hull contains ``hull(points)`` grown by a ball of ``pad_m``."""
+    if pad_m <= 0.0:
+        return np.asarray(points, dtype=float)
+    ball = pad_m * _circumscribed_sphere(GROW_HULL_POINTS)
+    from scipy.spatial import ConvexHull, QhullError
+
+    pts = np.asarray(points, dtype=float)
+    try:
+        pts = pts[ConvexHull(pts).vertices]
+    except (QhullError, ValueError):
+        pass  # flat or tiny input: keep every point
+    return (pts[:, None, :] + ball[None, :, :]).reshape(-1, 3)
+
+
+def _cover_triangles(pieces: list[np.ndarray], tris: np.ndarray) -> list[np.ndarray]:
+    """Grow convex pieces so that every mesh triangle (k, 3, 3) lies inside one of them.
+
+    Decomposition libraries return pieces that miss the surface by micrometres; each
+    triangle not inside a piece joins the piece it sticks out of least.
+    """
+    from scipy.spatial import ConvexHull
+
+    worst = np.empty((len(pieces), len(tris)))
+    for i, p in enumerate(pieces):
+        eq = ConvexHull(p).equations
+        v = tris.reshape(-1, 3) @ eq[:, :3].T + eq[:, 3]
+        worst[i] = np.max(v.reshape(len(tris), 3 * len(eq)), axis=1)
+    owner = np.argmin(worst, axis=0)
+    out = []
+    for i, p in enumerate(pieces):
+        extra = tris[(owner == i) & (worst[i] > 0.0)].reshape(-1, 3)
+        out.append(_hull_points_of(np.vstack([p, extra])) if len(extra) else p)
+    return out
+
+
+def _reindex(hull) -> np.ndarray:
+    """Hull triangles indexing the hull's vertex list (``points[hull.vertices]``)."""
+    remap = np.full(hull.points.shape[0], -1, dtype=np.int64)
+    remap[hull.vertices] = np.arange(len(hull.vertices))
+    return remap[hull.simplices]
+
+
+def _hull_points_of(points: np.ndarray) -> np.ndarray:
+    from scipy.spatial import ConvexHull
+
+    return points[ConvexHull(points).vertices]
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh(Shape):
+    """Triangle mesh in its file's frame (metres after ``scale``).
+
+    Attributes:
+        vertices: (nv, 3) vertex positions, already scaled.
+        faces: (nf, 3) vertex indices of the triangles (may be empty for a point set).
+        source: where the mesh came from (file path or a description), for messages.
+        scale: (3,) scale factors applied to the file's coordinates.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    source: str = ""
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    kind: ClassVar[str] = "mesh"
+    _path: str | None = field(default=None, repr=False)
+    _convex: bool | None = field(default=None, repr=False)
+
+    def __post_init__(self) -> None:
+        V = np.array(self.vertices, dtype=float).reshape(-1, 3)
+        F = np.array(self.faces, dtype=np.int64).reshape(-1, 3)
+        V.setflags(write=False)
+        F.setflags(write=False)
+        object.__setattr__(self, "vertices", V)
+        object.__setattr__(self, "faces", F)
+
+    @classmethod
+    def from_points(cls, points: ArrayLike, source: str = "") -> Mesh:
+        """Convex mesh: the hull of ``points`` (k, 3)."""
+        from scipy.spatial import ConvexHull
+
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        hull = ConvexHull(pts)
+        return cls(pts[hull.vertices], _reindex(hull), source=source, _convex=True)
+
+    @classmethod
+    def load(
+        cls,
+        path: str | Path,
+        base_dir: Path | None = None,
+        scale: ArrayLike | float = 1.0,
+        where: str = "mesh",
+    ) -> Mesh:
+        """Load a mesh file (STL, OBJ, PLY, ... through trimesh).
+
+        Args:
+            path: file path, relative paths resolve against ``base_dir``.
+            base_dir: folder relative paths start from (the current folder if None).
+            scale: a scalar or (3,) scale factors.
+            where: where the reference sits, for error messages.
+
+        Raises:
+            InvalidInputError: missing or unreadable file, non-finite or flat mesh.
+        """
+        file = Path(path)
+        if not file.is_absolute() and base_dir is not None:
+            file = Path(base_dir) / file
+        if not file.is_file():
+            raise InvalidInputError(f'mesh file "{path}" not found (looked at {file})', where=where)
+        s = np.broadcast_to(np.asarray(scale, dtype=float), (3,)).copy()
+        try:
+            import trimesh
+        except ImportError as exc:  # pragma: no cover - trimesh is a core dependency
+            raise MissingExtraError("loading meshes", "mesh") from exc
+        try:
+            mesh = trimesh.load(str(file), force="mesh", process=True)
+        except Exception as exc:
+            raise InvalidInputError(f'cannot read mesh file "{path}": {exc}', where=where) from exc
+        V = np.asarray(getattr(mesh, "vertices", np.zeros((0, 3))), dtype=float)
+        F = np.asarray(getattr(mesh, "faces", np.zeros((0, 3))), dtype=np.int64)
+        if V.shape[0] < 4:
+            raise InvalidInputError(
+                f'mesh file "{path}" has {V.shape[0]} vertices; a solid needs at least 4',
+                where=where,
+            )
+        V = V * s
+        if not np.all(np.isfinite(V)):
+            raise InvalidInputError(f'mesh file "{path}" has non-finite vertices', where=where)
+        if not _hull_volume_ok(V):
+            raise InvalidInputError(
+                f'mesh file "{path}" is flat (its hull has no volume)', where=where
+            )
+        return cls(V, F, source=str(path), scale=tuple(float(v) for v in s), _path=str(path))
+
+    @cached_property
+    def _hull(self):
+        from scipy.spatial import ConvexHull
+
+        return ConvexHull(self.vertices)
+
+    @property
+    def radius_m(self) -> float:
+        """Largest vertex distance from the frame origin."""
+        return float(np.max(np.linalg.norm(self.vertices, axis=1)))
+
+    def support(self, u: ArrayLike) -> float | np.ndarray:
+        """Largest ``u . v`` over the hull vertices."""
+        U, single = _as_directions(u)
+        H = self.hull_vertices()
+        out = np.empty(U.shape[0])
+        step = max(1, 1_000_000 // H.shape[0])
+        for i in range(0, U.shape[0], step):
+            out[i : i + step] = np.max(U[i : i + step] @ H.T, axis=1)
+        return _out(out, single)
+
+    def hull_vertices(self) -> np.ndarray:
+        """Vertices of the mesh's convex hull."""
+        return self.vertices[self._hull.vertices]
+
+    @cached_property
+    def _hull_equations(self) -> np.ndarray:
+        return self._hull.equations
+
+    def distance_to_points(self, points: ArrayLike) -> np.ndarray:
+        """Exact distance to the mesh's convex hull (0 inside).
+
+        The nearest hull point of an outside point lies on a facet whose plane the
+        point violates, so only those triangles are measured.
+        """
+        P = np.asarray(points, dtype=float).reshape(-1, 3)
+        eq = self._hull_equations
+        viol = P @ eq[:, :3].T + eq[:, 3]
+        out = np.zeros(P.shape[0])
+        ip, it = np.nonzero(viol > 0.0)
+        if ip.size:
+            tri = self.vertices[self._hull.simplices[it]]
+            d = _point_triangle_distance(P[ip], tri[:, 0], tri[:, 1], tri[:, 2])
+            best = np.full(P.shape[0], np.inf)
+            np.minimum.at(best, ip, d)
+            hit = np.isfinite(best)
+            out[hit] = best[hit]
+        return out
+
+    def grown(self, pad_m: float) -> Mesh:
+        """Convex mesh containing the hull grown by ``pad_m``."""
+        return Mesh.from_points(minkowski_ball(self.hull_vertices(), pad_m), source=self.source)
+
+    def fcl_geometry(self) -> Any:
+        """``fcl.Convex`` of the hull (FCL distances are wrong for ``BVHModel``)."""
+        from safeplan.adapters import fcl_
+
+        return fcl_.convex(self.hull_vertices())
+
+    @cached_property
+    def is_convex(self) -> bool:
+        """Whether the mesh is its own hull (a watertight convex triangle mesh)."""
+        if self._convex is not None:
+            return self._convex
+        if self.faces.shape[0] == 0:
+            return True
+        hull_volume = float(self._hull.volume)
+        try:
+            import trimesh
+
+            tm = trimesh.Trimesh(self.vertices, self.faces, process=False)
+            vol = abs(float(tm.volume)) if tm.is_watertight else 0.0
+        except Exception:
+            return False
+        return vol > 0.0 and abs(vol - hull_volume) <= TOL.contains * hull_volume
+
+    @cached_property
+    def _pieces(self) -> tuple[np.ndarray, ...]:
+        if self.is_convex:
+            return (self.hull_vertices(),)
+        try:
+            import coacd
+        except ImportError:
+            return (self.hull_vertices(),)
+        coacd.set_log_level("error")
+        parts = coacd.run_coacd(coacd.Mesh(self.vertices, self.faces))
+        pieces = [np.asarray(v, dtype=float) for v, _ in parts if len(v) >= 4]
+        if not pieces:
+            return (self.hull_vertices(),)
+        return tuple(_cover_triangles(pieces, self.vertices[self.faces]))
+
+    def convex_pieces(self) -> tuple[np.ndarray, ...]:
+        """Convex pieces by coacd (``pip install 'safeplan[decomp]'``), else the hull."""
+        return self._pieces
+
+    def to_spec(self) -> dict:
+        """``{"mesh": {"path": ..., "scale": [...]}}`` (only for meshes loaded from files)."""
+        if self._path is None:
+            raise InvalidInputError(f"mesh {self.source!r} was not loaded from a file: no spec")
+        return {"mesh": {"path": self._path, "scale": list(self.scale)}}
+
+
+SHAPE_KINDS: dict[str, tuple[str, ...]] = {
+    "box": ("size",),
+    "sphere": ("radius",),
+    "cylinder": ("radius", "length"),
+    "cone": ("radius", "length"),
+    "capsule": ("radius", "length"),
+    "mesh": ("path", "scale"),
+}
+_REQUIRED = {"mesh": ("path",)}
+
+
+def _positive(value: Any, where: str, name: str, count: int | None = None) -> Any:
+    """Validate a positive finite scalar (``count`` None) or a list of ``count`` of them."""
+    accepted = "a positive number" if count is None else f"a list of {count} positive numbers"
+    if isinstance(value, bool):
+        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInputError(
+            f'field "{name}" must be {accepted}, got {value!r}', where=where
+        ) from exc
+    if count is None and arr.ndim != 0:
+        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
+    if count is not None and arr.shape != (count,):
+        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
+    if not np.all(np.isfinite(arr)):
+        raise InvalidInputError(f'field "{name}" must be finite, got {value!r}', where=where)
+    if not np.all(arr > 0.0):
+        raise InvalidInputError(f'field "{name}" must be positive, got {value!r}', where=where)
+    return float(arr) if count is None else tuple(float(v) for v in arr)
+
+
+def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shape:
+    """Parse a shape spec such as ``{"box": {"size": [0.12, 0.08, 0.05]}}``.
+
+    The spec has exactly one key naming the kind: ``box`` (``size``: 3 full side
+    lengths), ``sphere`` (``radius``), ``cylinder`` / ``cone`` / ``capsule``
+    (``radius``, ``length``), ``mesh`` (``path`` relative to ``base_dir``, optional
+    ``scale``: a number or 3 numbers). Lengths are metres.
+
+    Args:
+        spec: the parsed JSON/YAML value.
+        where: where the spec sits (e.g. ``'obstacle "shelf"'``), for messages.
+        base_dir: folder that mesh paths are relative to.
+
+    Returns:
+        the shape.
+
+    Raises:
+        InvalidInputError: not a one-key mapping, unknown kind or field, missing
+            field, non-positive or non-finite size, unreadable mesh.
+    """
+    kinds = ", ".join(SHAPE_KINDS)
+    if not isinstance(spec, Mapping) or len(spec) != 1:
+        raise InvalidInputError(
+            f"a shape is a mapping with exactly one key naming its kind ({kinds}), got {spec!r}",
+            where=where,
+        )
+    ((kind, fields),) = spec.items()
+    if kind not in SHAPE_KINDS:
+        raise InvalidInputError(f'unknown shape kind "{kind}" (accepted: {kinds})', where=where)
+    where_k = f"{where}, {kind}"
+    if not isinstance(fields, Mapping):
+        raise InvalidInputError(
+            f"the fields of a {kind} must be a mapping, got {fields!r}", where=where_k
+        )
+    allowed = SHAPE_KINDS[kind]
+    unknown = [k for k in fields if k not in allowed]
+    if unknown:
+        raise InvalidInputError(
+            f'unknown field "{unknown[0]}" (accepted: {", ".join(allowed)})', where=where_k
+        )
+    required = _REQUIRED.get(kind, allowed)
+    missing = [k for k in required if k not in fields]
+    if missing:
+        raise InvalidInputError(f'missing field "{missing[0]}"', where=where_k)
+    if kind == "box":
+        return Box(_positive(fields["size"], where_k, "size", 3))
+    if kind == "sphere":
+        return Sphere(_positive(fields["radius"], where_k, "radius"))
+    if kind in ("cylinder", "cone", "capsule"):
+        cls = {"cylinder": Cylinder, "cone": Cone, "capsule": Capsule}[kind]
+        return cls(
+            _positive(fields["radius"], where_k, "radius"),
+            _positive(fields["length"], where_k, "length"),
+        )
+    path = fields["path"]
+    if not isinstance(path, str) or not path:
+        raise InvalidInputError(f'field "path" must be a file path, got {path!r}', where=where_k)
+    scale = fields.get("scale", 1.0)
+    scale = _positive(scale, where_k, "scale", None if np.ndim(scale) == 0 else 3)
+    return Mesh.load(path, base_dir=base_dir, scale=scale, where=where_k)

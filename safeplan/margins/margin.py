@@ -1,0 +1,510 @@
+"""Directional margins of an object whose pose is known to lie in a pose polytope.
+
+Theory: docs/margins.md, sections "Directional margins" and "Padding".
+
+The pose polytope ``P`` lives in the LOCAL chart about the nominal pose: ``x = (dt, w)``,
+``R(x) = expm([w]x) R_nom``, ``t(x) = t_nom + dt``, both in the reference frame.
+For a world (reference-frame) unit direction ``d`` the margin is how much further along
+``d`` the object can reach at some pose of ``P`` than it reaches at the nominal pose:
+
+    margin(d) = max_{x in P} h_{S(x)}(d) - h_{S(0)}(d),
+
+where ``h_K(d) = max_{p in K} d . p`` is the support function and ``S(x)`` the posed
+object. Since ``h_{S(x)}(d) = d . t(x) + h_S(R(x)^T d)`` and
+``expm(-[w]x) d = d + d x w + rho`` with ``|rho| <= |w|^2 / 2``, and ``h_S(u) <= r_S |u|``
+(``r_S`` the shape's radius about its origin),
+
+    margin(d) <= linear(d) + remainder,
+    linear(d) = max_{x in P} [d . dt + h_{S_ref}(d + d x w)] - h_{S_ref}(d),
+    remainder = r_S max_{x in P} |w|^2 / 2,
+
+with ``S_ref = R_nom S``. The maximum of the convex function of ``x`` is attained at a
+vertex of ``P``. Over a polytope's vertices ``(dt_v, w_v)`` and the shape's hull vertices
+``r_q`` the first term is the support of the point cloud ``{r_q + dt_v + w_v x r_q}``: the
+linearised swept hull. For each hull vertex the inner maximum is the LP
+``max_{x in P} [d, r_q x d] . x`` (the "lp" method, used when vertex enumeration is too
+costly).
+
+The margin bounds every point's reach, so a plane ``n . p = h_{S(0)}(n) + margin(n)``
+bounds the object at every pose of ``P``: that is what the directional clearance test
+needs. ``padding = max_d margin(d)`` is the single pad a user would otherwise guess.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from safeplan.errors import InvalidInputError, UnboundedError
+from safeplan.geometry.shapes import Mesh, Shape
+from safeplan.tolerances import TOL
+
+if TYPE_CHECKING:  # pragma: no cover
+    from safeplan.pose.polytope import PosePolytope
+
+__all__ = [
+    "METHODS",
+    "MarginModel",
+    "MarginReport",
+    "Padding",
+    "describe_pose_direction",
+    "fibonacci_directions",
+    "margin",
+    "padding",
+    "unit_directions",
+]
+
+#: how linear margins are computed: from polytope vertices, by LPs, or automatically
+METHODS = ("auto", "vertices", "lp")
+
+# rows of the point cloud reduced by one hull at a time (bounds memory, not results)
+_CLOUD_CHUNK = 400_000
+# directions checked by LP to confirm that a vertex set is complete
+_VERTEX_CHECKS = 24
+_VERTEX_CHECK_SEED = 7
+
+
+def unit_directions(directions: ArrayLike, where: str = "directions") -> np.ndarray:
+    """Validate and normalise (3,) or (k, 3) directions to (k, 3) unit rows.
+
+    Raises:
+        InvalidInputError: wrong shape, non-finite or zero direction (its index is named).
+    """
+    try:
+        D = np.array(directions, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInputError(f"directions must be numbers, got {directions!r}", where) from exc
+    if D.ndim == 1:
+        D = D.reshape(1, -1)
+    if D.ndim != 2 or D.shape[1] != 3 or D.shape[0] == 0:
+        raise InvalidInputError(
+            f"directions must be (3,) or (k, 3) with k >= 1, got shape {D.shape}", where
+        )
+    finite = np.all(np.isfinite(D), axis=1)
+    if not np.all(finite):
+        k = int(np.argmin(finite))
+        raise InvalidInputError(f"direction {k} is not finite: {D[k].tolist()}", where)
+    norms = np.linalg.norm(D, axis=1)
+    if np.any(norms <= TOL.zero):
+        k = int(np.argmin(norms))
+        raise InvalidInputError(f"direction {k} is zero: {D[k].tolist()}", where)
+    return D / norms[:, None]
+
+
+def fibonacci_directions(k: int) -> np.ndarray:
+    """(k, 3) unit directions spread evenly over the sphere (deterministic)."""
+    i = np.arange(k) + 0.5
+    z = 1.0 - 2.0 * i / k
+    rho = np.sqrt(np.maximum(1.0 - z * z, 0.0))
+    phi = i * np.pi * (3.0 - np.sqrt(5.0))
+    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+
+
+def describe_pose_direction(v: ArrayLike) -> str:
+    """Human-readable name of a local-chart direction ``(dt, w)`` (6,)."""
+    v = np.asarray(v, dtype=float)
+    t, w = v[:3], v[3:]
+    parts = []
+    for name, part in (("translation along", t), ("rotation about", w)):
+        nrm = float(np.linalg.norm(part))
+        if nrm > TOL.null_space * max(float(np.linalg.norm(v)), TOL.zero):
+            parts.append(f"{name} {np.round(part / nrm, 3).tolist()}")
+    return " with ".join(parts) if parts else str(np.round(v, 3).tolist())
+
+
+def _unbounded(what: str, polytope: PosePolytope) -> UnboundedError:
+    free = polytope.free_directions
+    names = "; ".join(describe_pose_direction(f) for f in free)
+    return UnboundedError(
+        f"{what} is unbounded: the sensed data leave {len(free)} pose direction(s) free ({names})",
+        free,
+    )
+
+
+@dataclass(frozen=True)
+class MarginReport:
+    """Margins along several directions.
+
+    Attributes:
+        directions: (k, 3) unit directions, reference frame.
+        margin_m: (k,) margins (``linear_m + remainder_m``), metres.
+        linear_m: (k,) linearised part, metres.
+        remainder_m: bound on the rotation remainder (same for every direction), metres.
+        method: ``"vertices"`` or ``"lp"``.
+    """
+
+    directions: np.ndarray
+    margin_m: np.ndarray
+    linear_m: np.ndarray
+    remainder_m: float
+    method: str
+
+    def as_dicts(self) -> list[dict]:
+        """One ``{"direction", "margin_m", "linear_m", "remainder_m"}`` dict per direction."""
+        return [
+            {
+                "direction": [float(v) for v in d],
+                "margin_m": float(m),
+                "linear_m": float(lin),
+                "remainder_m": float(self.remainder_m),
+            }
+            for d, m, lin in zip(self.directions, self.margin_m, self.linear_m, strict=True)
+        ]
+
+
+@dataclass(frozen=True)
+class Padding:
+    """The scalar pad ``max_d margin(d)``: grown by it, the object covers every pose.
+
+    Attributes:
+        padding_m: ``linear_m + remainder_m``, metres.
+        linear_m: largest linearised margin (exact over the vertex set, or an upper
+            bound for the ``"lp"`` method).
+        remainder_m: rotation remainder bound, metres.
+        exact: whether ``linear_m`` is the exact maximum (vertex method) or a bound.
+    """
+
+    padding_m: float
+    linear_m: float
+    remainder_m: float
+    exact: bool
+
+
+@dataclass(frozen=True, eq=False)
+class MarginModel:
+    """An object with its pose polytope, prepared for many margin queries.
+
+    Build it with :meth:`build`. Queries (:meth:`margin`) are then batched matrix
+    products over the linearised swept hull (meshes), vectorised exact support
+    functions (primitives), or LPs (``method == "lp"``).
+
+    Attributes:
+        shape: the object's shape, object frame.
+        polytope: the pose polytope, local chart about the nominal pose.
+        R_nominal: (3, 3) nominal rotation, reference frame from object frame.
+        method: ``"vertices"`` or ``"lp"``.
+        w_max_rad: upper bound of ``|w|`` over the polytope (exact for vertices).
+        remainder_m: ``radius_m * w_max_rad**2 / 2``.
+        vertices: (nv, 6) polytope vertices (``None`` for the LP method).
+        swept_points: (p, 3) vertices of the linearised swept hull, reference
+            orientation, relative to the nominal position (``None`` for the LP method).
+    """
+
+    shape: Shape
+    polytope: PosePolytope
+    R_nominal: np.ndarray
+    method: str
+    w_max_rad: float
+    remainder_m: float
+    vertices: np.ndarray | None
+    swept_points: np.ndarray | None
+
+    @classmethod
+    def build(
+        cls,
+        polytope: PosePolytope,
+        shape: Shape,
+        R_nominal: ArrayLike | None = None,
+        method: str = "auto",
+    ) -> MarginModel:
+        """Prepare margin queries for ``shape`` posed anywhere in ``polytope``.
+
+        Args:
+            polytope: pose polytope in the local chart (n = 6).
+            shape: the object's shape.
+            R_nominal: (3, 3) nominal rotation (identity if None).
+            method: ``"auto"`` (vertices unless the polytope has more than
+                ``TOL.max_vertex_rows`` rows), ``"vertices"`` or ``"lp"``.
+
+        Raises:
+            InvalidInputError: not a 6-D local-chart polytope, bad rotation, unknown method.
+            InconsistentDataError: the polytope is empty.
+            UnboundedError: the rotation part is unbounded (or, for vertices, any part).
+        """
+        if method not in METHODS:
+            raise InvalidInputError(
+                f'unknown margin method "{method}" (accepted: {", ".join(METHODS)})'
+            )
+        if polytope.n != 6 or polytope.chart != "local":
+            raise InvalidInputError(
+                f"margins need a 6-D polytope in the local chart, got n = {polytope.n}, "
+                f'chart "{polytope.chart}"',
+                where="polytope",
+            )
+        R = _rotation(R_nominal)
+        _ = polytope.chebyshev  # raises InconsistentDataError when empty
+        if method == "auto":
+            method = "vertices" if polytope.bounded and polytope.m <= TOL.max_vertex_rows else "lp"
+        if method == "vertices":
+            if not polytope.bounded:
+                raise _unbounded("the pose polytope", polytope)
+            V = _enumerate_vertices(polytope)
+            if V is not None and _vertices_complete(polytope, V):
+                if shape.rotation_invariant:
+                    V[:, 3:] = 0.0  # rotations about the origin map the shape onto itself
+                w_max = float(np.max(np.linalg.norm(V[:, 3:], axis=1)))
+                rem = 0.5 * shape.radius_m * w_max**2
+                pts = _swept_cloud_hull(shape.hull_vertices() @ R.T, V)
+                return cls(shape, polytope, R, "vertices", w_max, rem, V, pts)
+        w_max = 0.0 if shape.rotation_invariant else _w_bound(polytope)
+        rem = 0.5 * shape.radius_m * w_max**2
+        return cls(shape, polytope, R, "lp", w_max, rem, None, None)
+
+    # ------------------------------------------------------------------ queries
+    def nominal_support(self, directions: ArrayLike) -> np.ndarray:
+        """(k,) support of the object at the nominal pose, relative to its position."""
+        D = np.atleast_2d(np.asarray(directions, dtype=float))
+        return np.atleast_1d(self.shape.support(D @ self.R_nominal))
+
+    def linear(self, directions: ArrayLike) -> np.ndarray:
+        """(k,) linearised margins for unit directions (k, 3) (validated by the caller)."""
+        D = np.atleast_2d(np.asarray(directions, dtype=float))
+        if self.method == "lp" and self.shape.rotation_invariant:
+            return _linear_support_lp(self.polytope, np.zeros((1, 3)), D, rotations=False)
+        if self.method == "lp":
+            return _linear_support_lp(
+                self.polytope, self.shape.hull_vertices() @ self.R_nominal.T, D
+            ) - self.nominal_support(D)
+        if isinstance(self.shape, Mesh):
+            return _support_of_points(self.swept_points, D) - self.nominal_support(D)
+        return _linear_exact(self.shape, self.R_nominal, self.vertices, D)
+
+    def margin(self, directions: ArrayLike) -> MarginReport:
+        """Margins along (3,) or (k, 3) reference-frame directions (normalised here).
+
+        Raises:
+            InvalidInputError: zero, non-finite or malformed direction.
+            UnboundedError: some direction's margin is unbounded (the free pose
+                directions are named).
+        """
+        D = unit_directions(directions)
+        lin = self.linear(D)
+        return MarginReport(D, lin + self.remainder_m, lin, float(self.remainder_m), self.method)
+
+    @cached_property
+    def padding(self) -> Padding:
+        """The scalar pad ``max_d margin(d)`` (see :class:`Padding`)."""
+        if self.method == "vertices":
+            if self.shape.rotation_invariant:
+                lin = float(np.max(np.linalg.norm(self.vertices[:, :3], axis=1)))
+            else:
+                pts_obj = self.swept_points @ self.R_nominal
+                lin = float(np.max(self.shape.distance_to_points(pts_obj)))
+            return Padding(lin + self.remainder_m, lin, float(self.remainder_m), True)
+        if not self.polytope.bounded:
+            raise _unbounded("the padding", self.polytope)
+        # no vertices: every point moves by at most |dt| + |w| |r| (an upper bound)
+        ext = _abs_extents(self.polytope)
+        lin = float(np.linalg.norm(ext[:3])) + self.w_max_rad * self.shape.radius_m
+        return Padding(lin + self.remainder_m, lin, float(self.remainder_m), False)
+
+
+def margin(
+    polytope: PosePolytope,
+    shape: Shape,
+    directions: ArrayLike,
+    R_nominal: ArrayLike | None = None,
+    method: str = "auto",
+) -> MarginReport:
+    """Margins of ``shape`` posed anywhere in ``polytope`` along reference-frame ``directions``.
+
+    See :class:`MarginModel` (build one to answer many queries).
+    """
+    return MarginModel.build(polytope, shape, R_nominal, method).margin(directions)
+
+
+def padding(
+    polytope: PosePolytope,
+    shape: Shape,
+    R_nominal: ArrayLike | None = None,
+    method: str = "auto",
+) -> Padding:
+    """The scalar pad ``max_d margin(d)`` (see :class:`Padding`)."""
+    return MarginModel.build(polytope, shape, R_nominal, method).padding
+
+
+# ---------------------------------------------------------------------- internals
+def _rotation(R_nominal: ArrayLike | None) -> np.ndarray:
+    if R_nominal is None:
+        return np.eye(3)
+    R = np.array(R_nominal, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise InvalidInputError(f"R_nominal must be a finite 3x3 matrix, got {R.shape}")
+    if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
+        raise InvalidInputError("R_nominal must be a rotation matrix", where="R_nominal")
+    return R
+
+
+def _enumerate_vertices(polytope: PosePolytope) -> np.ndarray | None:
+    """Every vertex of a bounded polytope (qhull in its affine hull), or None.
+
+    Margins need the complete vertex set (a subset would under-estimate them). Flat
+    polytopes (some rows hold with equality everywhere) are enumerated in their
+    affine hull; None when qhull fails, and the LP method is used.
+    """
+    A, b = polytope.A, polytope.b
+    tol = TOL.lp_feasibility * (1.0 + float(np.max(np.abs(b))))
+    centre, radius = polytope.chebyshev
+    if radius > tol:
+        return _qhull_vertices(A, b, centre)
+    # implicit equalities: rows whose minimum over the polytope equals their bound
+    lows = -polytope.support(-A, method="lp")
+    eq = lows >= b - tol
+    x0 = np.asarray(centre, dtype=float)
+    _, sv, Vt = np.linalg.svd(A[eq])
+    rank = int(np.sum(sv > TOL.null_space * max(float(sv[0]), 1.0))) if sv.size else 0
+    N = Vt[rank:].T
+    if N.shape[1] == 0:
+        return x0[None, :]
+    Ar, br = A[~eq] @ N, b[~eq] - A[~eq] @ x0
+    if N.shape[1] == 1:
+        a = Ar[:, 0]
+        hi = np.min(br[a > 0] / a[a > 0])
+        lo = np.max(br[a < 0] / a[a < 0])
+        Y = np.array([[lo], [hi]])
+    else:
+        from safeplan.pose.polytope import PosePolytope
+
+        sub = PosePolytope(Ar, br, np.zeros(N.shape[1]), chart="affine hull")
+        c, r = sub.chebyshev
+        if r <= tol:
+            return None
+        Y = _qhull_vertices(Ar, br, c)
+        if Y is None:
+            return None
+    return x0 + Y @ N.T
+
+
+def _qhull_vertices(A: np.ndarray, b: np.ndarray, interior: np.ndarray) -> np.ndarray | None:
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    try:
+        hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), interior)
+    except (QhullError, ValueError):
+        return None
+    V = hs.intersections
+    if not np.all(np.isfinite(V)):
+        return None
+    scale = max(float(np.max(np.abs(V))), TOL.zero)
+    _, idx = np.unique(np.round(V / scale, TOL.vertex_round), axis=0, return_index=True)
+    return V[np.sort(idx)]
+
+
+def _vertices_complete(polytope: PosePolytope, V: np.ndarray) -> bool:
+    """Whether the vertex set reproduces LP supports along seeded random directions."""
+    rng = np.random.default_rng(_VERTEX_CHECK_SEED)
+    C = np.vstack([np.eye(6), -np.eye(6), rng.normal(size=(_VERTEX_CHECKS, 6))])
+    by_vertices = np.max(C @ V.T, axis=1)
+    by_lp = polytope.support(C, method="lp")
+    scale = 1.0 + float(np.max(np.abs(V)))
+    return bool(np.all(by_vertices >= by_lp - TOL.lp_feasibility * scale))
+
+
+def _abs_extents(polytope: PosePolytope) -> np.ndarray:
+    """(6,) largest ``|x_i|`` over the polytope per chart axis."""
+    E = np.vstack([np.eye(6), -np.eye(6)])
+    s = polytope.support(E, method="lp")
+    return np.maximum(s[:6], s[6:])
+
+
+def _w_bound(polytope: PosePolytope) -> float:
+    """Upper bound of ``|w|`` over the polytope from its extents along the w axes."""
+    E = np.vstack([np.eye(6)[3:], -np.eye(6)[3:]])
+    s = np.array([polytope.extent(e)[1] for e in E])
+    if not np.all(np.isfinite(s)):
+        raise _unbounded("the object's rotation", polytope)
+    return float(np.linalg.norm(np.maximum(s[:3], s[3:])))
+
+
+def _support_of_points(P: np.ndarray, D: np.ndarray) -> np.ndarray:
+    out = np.empty(D.shape[0])
+    step = max(1, 250_000 // max(P.shape[0], 1))
+    for i in range(0, D.shape[0], step):
+        out[i : i + step] = np.max(D[i : i + step] @ P.T, axis=1)
+    return out
+
+
+def _hull_points(P: np.ndarray) -> np.ndarray:
+    """Vertices of the hull of ``P`` (all unique points when the hull is flat)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return P[ConvexHull(P).vertices]
+    except (QhullError, ValueError):
+        return np.unique(P, axis=0)
+
+
+def _swept_cloud_hull(r: np.ndarray, V: np.ndarray) -> np.ndarray:
+    """Hull vertices of ``{r_q + dt_v + w_v x r_q}`` for points (nq, 3), vertices (nv, 6)."""
+    step = max(1, _CLOUD_CHUNK // max(r.shape[0], 1))
+    kept = []
+    for i in range(0, V.shape[0], step):
+        Vi = V[i : i + step]
+        cloud = r[None, :, :] + Vi[:, None, :3] + np.cross(Vi[:, None, 3:], r[None, :, :])
+        kept.append(_hull_points(cloud.reshape(-1, 3)))
+    pts = np.vstack(kept)
+    return _hull_points(pts) if len(kept) > 1 else pts
+
+
+def _linear_exact(shape: Shape, R: np.ndarray, V: np.ndarray, D: np.ndarray) -> np.ndarray:
+    """``max_v [d . dt_v + h_S(R^T (d + d x w_v))] - h_S(R^T d)`` with exact supports."""
+    dt, W = V[:, :3], V[:, 3:]
+    out = np.empty(D.shape[0])
+    step = max(1, 200_000 // V.shape[0])
+    for i in range(0, D.shape[0], step):
+        Di = D[i : i + step]
+        U = Di[:, None, :] + np.cross(Di[:, None, :], W[None, :, :])
+        h = np.asarray(shape.support((U @ R).reshape(-1, 3))).reshape(len(Di), len(V))
+        out[i : i + step] = np.max(h + Di @ dt.T, axis=1)
+    return out - np.atleast_1d(shape.support(D @ R))
+
+
+def _linear_support_lp(
+    polytope: PosePolytope, r: np.ndarray, D: np.ndarray, rotations: bool = True
+) -> np.ndarray:
+    """``max_q [d . r_q + max_{x in P} [d, r_q x d] . x]`` by one LP per (d, q) pair.
+
+    This is the support along ``d`` of the linearised swept set of the points ``r``
+    (``rotations=False`` drops the rotation part of the objective).
+
+    Raises:
+        UnboundedError: the LP is unbounded for some direction (named in the message).
+    """
+    if not rotations:
+        # the objective no longer depends on the point: one LP per direction
+        C = np.hstack([D, np.zeros_like(D)])
+        try:
+            s = polytope.support(C, method="lp")
+        except UnboundedError as exc:
+            bad = _first_unbounded(polytope, C) or 0
+            raise _unbounded(
+                f"the margin along direction {np.round(D[bad], 6).tolist()}", polytope
+            ) from exc
+        return s + np.max(D @ r.T, axis=1)
+    nq = r.shape[0]
+    rot = np.cross(r[None, :, :], D[:, None, :])
+    C = np.concatenate([np.repeat(D[:, None, :], nq, axis=1), rot], axis=2).reshape(-1, 6)
+    try:
+        s = polytope.support(C, method="lp")
+    except UnboundedError as exc:
+        bad = _first_unbounded(polytope, C)
+        k = bad // nq if bad is not None else 0
+        raise _unbounded(
+            f"the margin along direction {np.round(D[k], 6).tolist()}", polytope
+        ) from exc
+    return np.max(s.reshape(len(D), nq) + D @ r.T, axis=1)
+
+
+def _first_unbounded(polytope: PosePolytope, C: np.ndarray) -> int | None:
+    fd = polytope.free_directions
+    if fd.shape[0] == 0:
+        return None
+    bad = np.any(
+        np.abs(C @ fd.T) > TOL.null_space * np.maximum(1.0, np.linalg.norm(C, axis=1))[:, None],
+        axis=1,
+    )
+    return int(np.argmax(bad)) if np.any(bad) else None

@@ -1,0 +1,138 @@
+from __future__ import annotations
+
+import json
+
+import pytest
+from margins_support import DATA
+
+from safeplan.cli import main
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_margin_default_table(capsys):
+    code, out, _ = _run(capsys, "margin", DATA / "box_scenario.json")
+    assert code == 0
+    for label in ("+x", "-x", "+y", "-y", "+z", "-z"):
+        assert f"\n{label} [" in out
+    assert "over 1000 directions" in out and "padding (max margin" in out
+
+
+def test_margin_json(capsys):
+    code, out, _ = _run(
+        capsys,
+        "margin",
+        DATA / "box_scenario.json",
+        "--json",
+        "--direction",
+        0,
+        0,
+        -2,
+        "--direction",
+        1,
+        0,
+        0,
+    )
+    assert code == 0
+    doc = json.loads(out)
+    assert [d["direction"] for d in doc["directions"]] == [[0.0, 0.0, -1.0], [1.0, 0.0, 0.0]]
+    for d in doc["directions"]:
+        assert set(d) == {"direction", "margin_m", "linear_m", "remainder_m"}
+        assert d["margin_m"] == pytest.approx(d["linear_m"] + d["remainder_m"])
+        assert 0 < d["margin_m"] <= doc["padding_m"]
+    assert doc["method"] == "vertices" and "sphere" not in doc
+
+
+def test_margin_json_default_has_summary(capsys):
+    code, out, _ = _run(capsys, "margin", DATA / "cylinder_scenario.json", "--json")
+    doc = json.loads(out)
+    assert code == 0 and len(doc["directions"]) == 6
+    assert doc["sphere"]["count"] == 1000 and doc["sphere"]["max_m"] <= doc["padding_m"]
+
+
+def test_margin_lp_method_and_mesh(capsys):
+    code, out, _ = _run(
+        capsys, "margin", DATA / "mesh_scenario.json", "--method", "lp", "--direction", 0, 0, 1
+    )
+    assert code == 0 and "method: lp" in out and "(upper bound)" in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "code", "match"),
+    [
+        (["--direction", "0", "0", "0"], 2, "direction 0 is zero"),
+        (["--direction", "nan", "0", "1"], 2, "direction 0 is not finite"),
+    ],
+)
+def test_margin_bad_directions(capsys, argv, code, match):
+    got, _, err = _run(capsys, "margin", DATA / "box_scenario.json", *argv)
+    assert got == code and match in err
+
+
+def test_margin_errors(capsys, tmp_path):
+    code, _, err = _run(capsys, "margin", DATA / "no_object_scenario.json")
+    assert code == 2 and 'no "object"' in err
+    code, _, err = _run(capsys, "margin", DATA / "unbounded_scenario.json")
+    assert code == 3 and "unbounded" in err and "rotation about" in err
+    code, _, err = _run(capsys, "margin", tmp_path / "missing.json")
+    assert code == 2 and "file not found" in err
+
+
+def test_check_safe_and_unsafe(capsys):
+    code, out, _ = _run(
+        capsys, "check", DATA / "box_scenario.json", "--scene", DATA / "scene_safe.json"
+    )
+    assert code == 0 and "verdict: SAFE" in out and "directional" in out
+    code, out, _ = _run(
+        capsys, "check", DATA / "box_scenario.json", "--scene", DATA / "scene_tight.yaml"
+    )
+    assert code == 1 and "UNSAFE" in out and "swept" in out
+    code, out, _ = _run(
+        capsys, "check", DATA / "box_scenario.json", "--scene", DATA / "moveit_scene.yaml", "--json"
+    )
+    doc = json.loads(out)
+    assert (
+        code == 0
+        and doc["safe"]
+        and [o["name"] for o in doc["obstacles"]] == ["table", "post", "rock"]
+    )
+    assert {
+        "distance_m",
+        "point_object",
+        "point_obstacle",
+        "normal",
+        "gap_m",
+        "margin_m",
+        "slack_m",
+        "decided_by",
+        "status",
+    } <= set(doc["obstacles"][0])
+
+
+def test_check_package_dir_and_errors(capsys, tmp_path):
+    code, _, _ = _run(
+        capsys,
+        "check",
+        DATA / "box_scenario.json",
+        "--scene",
+        DATA / "moveit_msg_scene.yaml",
+        "--package-dir",
+        tmp_path,
+    )
+    assert code == 0
+    empty = tmp_path / "empty.json"
+    empty.write_text('{"obstacles": []}')
+    code, _, err = _run(capsys, "check", DATA / "box_scenario.json", "--scene", empty)
+    assert code == 2 and "no obstacles" in err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("obstacles:\n  - name: x\n    torus: {radius: 1}\n")
+    code, _, err = _run(capsys, "check", DATA / "box_scenario.json", "--scene", bad)
+    assert code == 2 and 'obstacle "x": unknown field "torus"' in err
+    code, _, err = _run(
+        capsys, "check", DATA / "unbounded_scenario.json", "--scene", DATA / "scene_safe.json"
+    )
+    assert code == 3 and "unbounded" in err
