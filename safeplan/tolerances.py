@@ -23,11 +23,11 @@ class Tolerances:
         contains: slack in ``A x <= b + contains`` for membership tests.
         euler_singular: ``|sin(theta)|`` below which Euler ZYZ is called singular.
         euler_warn: ``|sin(theta)|`` below which Euler ZYZ is called ill-conditioned.
-        projection: convergence threshold of the Appendix IV projection.
+        projection: convergence of the Appendix IV projection (step / length scale).
         projection_iters: iteration cap of the Appendix IV projection.
         nominal_iters: iteration cap of the nonlinear least-squares refinement.
         vertex_round: decimals kept when deduplicating polytope vertices.
-        max_vertex_rows: above this many rows, support uses LPs, not vertices.
+        max_vertex_rows: above this many rows, vertices are not enumerated (LPs instead).
     """
 
     zero: float = 1e-12
@@ -38,11 +38,11 @@ class Tolerances:
     contains: float = 1e-9
     euler_singular: float = 1e-9
     euler_warn: float = 0.05
-    projection: float = 1e-12
+    projection: float = 1e-10
     projection_iters: int = 20
     nominal_iters: int = 30
     vertex_round: int = 10
-    max_vertex_rows: int = 120
+    max_vertex_rows: int = 20000
 
 
 TOL = Tolerances()

@@ -15,7 +15,10 @@ FEATURE_SETS = {
 }
 
 
-def random_box_case(seed: int, kinds, err_m=1e-3, err_rad=np.radians(0.5)):
+HALF_DEGREE = np.radians(0.5)
+
+
+def random_box_case(seed: int, kinds, err_m=1e-3, err_rad=HALF_DEGREE):
     """(true pose, features, box size) of a seeded random box sensed at ``kinds``."""
     rng = np.random.default_rng(seed)
     size = rng.uniform(0.03, 0.3, 3)

@@ -20,13 +20,15 @@ def test_local_chart_round_trip_and_left_jacobian():
     p = ch.pose(x)
     np.testing.assert_allclose(ch.coords(p.rotation[None], p.position[None])[0], x, atol=1e-12)
     w, d = rng.normal(size=3) * 0.3, rng.normal(size=3) * 1e-7
-    fd = (log_so3(exp_so3(d) @ exp_so3(w)) - w)
+    fd = log_so3(exp_so3(d) @ exp_so3(w)) - w
     np.testing.assert_allclose(fd, left_jacobian_inv(w) @ d, atol=1e-13)
 
 
 def _scenario_at(R):
     pose = Pose(R, np.array([0.1, 0.2, 0.3]))
-    specs = box_features(np.random.default_rng(1), [0.1, 0.08, 0.05], pose, ["face"] * 3 + ["vertex"])
+    specs = box_features(
+        np.random.default_rng(1), [0.1, 0.08, 0.05], pose, ["face"] * 3 + ["vertex"]
+    )
     return [Feature.from_dict(s, i) for i, s in enumerate(specs)]
 
 

@@ -44,9 +44,14 @@ def test_coverage_degrades_gracefully_with_larger_errors(capsys):
         for seed in range(25):
             try:
                 v = _violation(
-                    *bounds_for(seed, FEATURE_SETS["faces+edges"], err_m=err_mm * 1e-3, err_rad=np.radians(err_deg))
+                    *bounds_for(
+                        seed,
+                        FEATURE_SETS["faces+edges"],
+                        err_m=err_mm * 1e-3,
+                        err_rad=np.radians(err_deg),
+                    )
                 )
-            except Exception:  # noqa: BLE001 - an empty linearised polytope counts as a miss
+            except Exception:
                 v = np.inf
             inside += v <= SLACK
             total += 1

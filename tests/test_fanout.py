@@ -32,7 +32,9 @@ def test_dask_cluster_matches_local_run():
     distributed = pytest.importorskip("dask.distributed", reason="extra 'cluster' not installed")
     params = _params()
     local = run_tasks(error_trial, params, workers=1, progress=False)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
         remote = run_tasks(error_trial, params, cluster=cluster.scheduler_address, progress=False)
     assert remote == local
 

@@ -73,7 +73,7 @@ def test_sense_rows_of_inverse_jacobian_are_residual_gradients(seed):
 
 @pytest.mark.parametrize("seed", [5, 6])
 def test_gram_schmidt_normals_orthogonal_and_equal_normalised_inverse_rows(seed):
-    _, pb = bounds_for(seed, KINDS_3D + ["face"])
+    _, pb = bounds_for(seed, [*KINDS_3D, "face"])
     chart = pb.chart("local")
     for batch, (R_y, t_y) in zip(pb.batches, pb.projected, strict=True):
         J = pose_jacobians(batch, chart, R_y, t_y)
@@ -106,7 +106,14 @@ def test_polar_angles_jacobian_and_pole_singularity():
         pose_jacobians(batch, chart, R_y, t_y), _fd_jacobian(batch, chart, R_y, t_y), atol=1e-6
     )
     # at the pole (normal along z) the polar parametrisation is singular: a clear error
-    g = Feature.from_dict({**base, "model": {"normal": [0, 0, 1], "offset": 0.02}, "normal": [0, 0, 1], "point": [0, 0, 0.02]})
+    g = Feature.from_dict(
+        {
+            **base,
+            "model": {"normal": [0, 0, 1], "offset": 0.02},
+            "normal": [0, 0, 1],
+            "point": [0, 0, 0.02],
+        }
+    )
     from safeplan.errors import InvalidInputError
 
     with pytest.raises(InvalidInputError, match=r"feature 0.*singular.*polar"):

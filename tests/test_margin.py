@@ -192,25 +192,39 @@ def test_margin_report_fields():
 
 
 def test_incomplete_vertex_set_falls_back_to_lp(monkeypatch):
-    P = random_polytope(np.random.default_rng(16))
-    V = P.vertices()
+    P0 = random_polytope(np.random.default_rng(16))
+    V = P0.vertices()
     import importlib
 
-    mm = importlib.import_module("safeplan.margins.margin")
-
-    monkeypatch.setattr(mm, "_enumerate_vertices", lambda polytope: V[:5])
+    poly = importlib.import_module("safeplan.pose.polytope")
+    # a qhull answer missing vertices must be caught by the completeness check
+    monkeypatch.setattr(poly, "_qhull_vertices", lambda A, b, c: V[:5].copy())
+    P = random_polytope(np.random.default_rng(16))
+    assert P.vertex_set is None
     model = MarginModel.build(P, Box((0.1, 0.1, 0.1)), method="vertices")
     assert model.method == "lp"
 
 
-def test_many_rows_use_lp():
+def test_many_rows_use_lp(monkeypatch):
+    import dataclasses
+    import importlib
+
     from safeplan.tolerances import TOL
 
+    poly = importlib.import_module("safeplan.pose.polytope")
+    mm = importlib.import_module("safeplan.margins.margin")
+    small = dataclasses.replace(TOL, max_vertex_rows=40)
+    monkeypatch.setattr(poly, "TOL", small)
+    monkeypatch.setattr(mm, "TOL", small)
     rng = np.random.default_rng(17)
-    P = random_polytope(rng, m=TOL.max_vertex_rows + 4)
+    P = random_polytope(rng, m=44)
     model = MarginModel.build(P, Box((0.1, 0.1, 0.1)))
     assert model.method == "lp"
-    v = MarginModel.build(P, Box((0.1, 0.1, 0.1)), method="vertices")
+    monkeypatch.setattr(poly, "TOL", TOL)
+    v = MarginModel.build(
+        random_polytope(np.random.default_rng(17), m=44), Box((0.1, 0.1, 0.1)), method="vertices"
+    )
+    assert v.method == "vertices"
     assert np.allclose(model.margin(DIRS[:6]).linear_m, v.margin(DIRS[:6]).linear_m, atol=1e-9)
 
 

@@ -54,7 +54,7 @@ def test_appendix3_fails_clearly_when_a_normal_is_unrotated():
     pose = Pose(np.eye(3), np.zeros(3))
     specs = box_features(np.random.default_rng(0), [0.1, 0.1, 0.1], pose, ["face"] * 3, fill=0.0)
     feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
-    with pytest.raises(InvalidInputError, match="appendix3.*unrotated"):
+    with pytest.raises(InvalidInputError, match=r"appendix3.*unrotated"):
         compute_pose_bounds(feats, nominal="appendix3")
     pb = compute_pose_bounds(feats)  # the default has no such trouble
     np.testing.assert_allclose(pb.nominal.rotation, np.eye(3), atol=1e-9)
@@ -83,7 +83,9 @@ def test_single_face_leaves_three_free_directions():
 
 def test_two_parallel_edges_leave_the_slide_free():
     feats = []
-    for i, (u, p) in enumerate([([0, 0.05, 0], [0.3, 0.05, 0.1]), ([0, -0.05, 0], [0.3, -0.05, 0.1])]):
+    for i, (u, p) in enumerate(
+        [([0, 0.05, 0], [0.3, 0.05, 0.1]), ([0, -0.05, 0], [0.3, -0.05, 0.1])]
+    ):
         feats.append(
             Feature.from_dict(
                 {
@@ -106,10 +108,34 @@ def test_two_parallel_edges_leave_the_slide_free():
 def test_contradicting_faces_are_inconsistent_and_named():
     spec = {"kind": "face", "bounds": {"offset": 1e-3, "tilt": 0.01}}
     feats = [
-        Feature.from_dict({**spec, "model": {"normal": [0, 0, 1], "offset": 0.025}, "point": [0, 0, 0.025], "normal": [0, 0, 1]}, 0),
+        Feature.from_dict(
+            {
+                **spec,
+                "model": {"normal": [0, 0, 1], "offset": 0.025},
+                "point": [0, 0, 0.025],
+                "normal": [0, 0, 1],
+            },
+            0,
+        ),
         # the opposite face sensed 5 cm too far away: the box would have to be 10 cm thick
-        Feature.from_dict({**spec, "model": {"normal": [0, 0, -1], "offset": 0.025}, "point": [0, 0, -0.075], "normal": [0, 0, -1]}, 1),
-        Feature.from_dict({**spec, "model": {"normal": [1, 0, 0], "offset": 0.05}, "point": [0.05, 0, 0], "normal": [1, 0, 0]}, 2),
+        Feature.from_dict(
+            {
+                **spec,
+                "model": {"normal": [0, 0, -1], "offset": 0.025},
+                "point": [0, 0, -0.075],
+                "normal": [0, 0, -1],
+            },
+            1,
+        ),
+        Feature.from_dict(
+            {
+                **spec,
+                "model": {"normal": [1, 0, 0], "offset": 0.05},
+                "point": [0.05, 0, 0],
+                "normal": [1, 0, 0],
+            },
+            2,
+        ),
     ]
     pb = compute_pose_bounds(feats)
     with pytest.raises(InconsistentDataError, match=r"features \[0, 1\] conflict") as info:

@@ -21,7 +21,8 @@ def test_every_name_in_all_resolves(name):
 def test_import_safeplan_does_not_import_heavy_backends():
     code = (
         "import sys, safeplan; "
-        "heavy = [m for m in ('fcl', 'ompl', 'pinocchio', 'trimesh', 'highspy') if m in sys.modules]; "
+        "mods = ('fcl', 'ompl', 'pinocchio', 'trimesh', 'highspy'); "
+        "heavy = [m for m in mods if m in sys.modules]; "
         "print(','.join(heavy))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -10,7 +10,12 @@ from safeplan.pose.constraints import pose_jacobians
 
 def _vertex(index, u, p, eps=1e-3):
     return Feature.from_dict(
-        {"kind": "vertex", "model": {"point": list(u)}, "point": list(p), "bounds": {"position": eps}},
+        {
+            "kind": "vertex",
+            "model": {"point": list(u)},
+            "point": list(p),
+            "bounds": {"position": eps},
+        },
         index,
         space="se2",
     )

@@ -101,7 +101,7 @@ def test_grasp_errors(demo_dir):
     scen = json.loads((demo_dir / "contacts.json").read_text())
     scen["frame"] = "wrist_3_link"
     (demo_dir / "contacts.json").write_text(json.dumps(scen))
-    with pytest.raises(InvalidInputError, match="frame 'wrist_3_link'.*held by 'tool0'"):
+    with pytest.raises(InvalidInputError, match=r"frame 'wrist_3_link'.*held by 'tool0'"):
         load_task(_write(demo_dir, doc))
 
 
@@ -112,5 +112,5 @@ def test_malformed_task_file_and_urdf(demo_dir):
         load_task(p)
     (demo_dir / "bad.urdf").write_text("<robot name='x'><link name='a'></robot")
     doc = {**_demo_doc(demo_dir), "robot": {"urdf": "bad.urdf"}}
-    with pytest.raises((PlanningError, InvalidInputError), match="bad.urdf"):
+    with pytest.raises((PlanningError, InvalidInputError), match=r"bad\.urdf"):
         load_task(_write(demo_dir, doc))

@@ -63,9 +63,6 @@ METHODS = ("auto", "vertices", "lp")
 
 # rows of the point cloud reduced by one hull at a time (bounds memory, not results)
 _CLOUD_CHUNK = 400_000
-# directions checked by LP to confirm that a vertex set is complete
-_VERTEX_CHECKS = 24
-_VERTEX_CHECK_SEED = 7
 
 
 def unit_directions(directions: ArrayLike, where: str = "directions") -> np.ndarray:
@@ -242,8 +239,9 @@ class MarginModel:
         if method == "vertices":
             if not polytope.bounded:
                 raise _unbounded("the pose polytope", polytope)
-            V = _enumerate_vertices(polytope)
-            if V is not None and _vertices_complete(polytope, V):
+            V = polytope.vertex_set  # complete (checked against LPs) or None
+            if V is not None:
+                V = V.copy()
                 if shape.rotation_invariant:
                     V[:, 3:] = 0.0  # rotations about the origin map the shape onto itself
                 w_max = float(np.max(np.linalg.norm(V[:, 3:], axis=1)))
@@ -337,71 +335,6 @@ def _rotation(R_nominal: ArrayLike | None) -> np.ndarray:
     if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
         raise InvalidInputError("R_nominal must be a rotation matrix", where="R_nominal")
     return R
-
-
-def _enumerate_vertices(polytope: PosePolytope) -> np.ndarray | None:
-    """Every vertex of a bounded polytope (qhull in its affine hull), or None.
-
-    Margins need the complete vertex set (a subset would under-estimate them). Flat
-    polytopes (some rows hold with equality everywhere) are enumerated in their
-    affine hull; None when qhull fails, and the LP method is used.
-    """
-    A, b = polytope.A, polytope.b
-    tol = TOL.lp_feasibility * (1.0 + float(np.max(np.abs(b))))
-    centre, radius = polytope.chebyshev
-    if radius > tol:
-        return _qhull_vertices(A, b, centre)
-    # implicit equalities: rows whose minimum over the polytope equals their bound
-    lows = -polytope.support(-A, method="lp")
-    eq = lows >= b - tol
-    x0 = np.asarray(centre, dtype=float)
-    _, sv, Vt = np.linalg.svd(A[eq])
-    rank = int(np.sum(sv > TOL.null_space * max(float(sv[0]), 1.0))) if sv.size else 0
-    N = Vt[rank:].T
-    if N.shape[1] == 0:
-        return x0[None, :]
-    Ar, br = A[~eq] @ N, b[~eq] - A[~eq] @ x0
-    if N.shape[1] == 1:
-        a = Ar[:, 0]
-        hi = np.min(br[a > 0] / a[a > 0])
-        lo = np.max(br[a < 0] / a[a < 0])
-        Y = np.array([[lo], [hi]])
-    else:
-        from safeplan.pose.polytope import PosePolytope
-
-        sub = PosePolytope(Ar, br, np.zeros(N.shape[1]), chart="affine hull")
-        c, r = sub.chebyshev
-        if r <= tol:
-            return None
-        Y = _qhull_vertices(Ar, br, c)
-        if Y is None:
-            return None
-    return x0 + Y @ N.T
-
-
-def _qhull_vertices(A: np.ndarray, b: np.ndarray, interior: np.ndarray) -> np.ndarray | None:
-    from scipy.spatial import HalfspaceIntersection, QhullError
-
-    try:
-        hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), interior)
-    except (QhullError, ValueError):
-        return None
-    V = hs.intersections
-    if not np.all(np.isfinite(V)):
-        return None
-    scale = max(float(np.max(np.abs(V))), TOL.zero)
-    _, idx = np.unique(np.round(V / scale, TOL.vertex_round), axis=0, return_index=True)
-    return V[np.sort(idx)]
-
-
-def _vertices_complete(polytope: PosePolytope, V: np.ndarray) -> bool:
-    """Whether the vertex set reproduces LP supports along seeded random directions."""
-    rng = np.random.default_rng(_VERTEX_CHECK_SEED)
-    C = np.vstack([np.eye(6), -np.eye(6), rng.normal(size=(_VERTEX_CHECKS, 6))])
-    by_vertices = np.max(C @ V.T, axis=1)
-    by_lp = polytope.support(C, method="lp")
-    scale = 1.0 + float(np.max(np.abs(V)))
-    return bool(np.all(by_vertices >= by_lp - TOL.lp_feasibility * scale))
 
 
 def _abs_extents(polytope: PosePolytope) -> np.ndarray:

@@ -101,4 +101,6 @@ def recheck_path(
                         if first is None:
                             first = (pi, ci, name)
         colliding += hit
-    return RecheckResult(colliding > 0, colliding, len(T_link_object_poses), len(Q), float(dmin), first)
+    return RecheckResult(
+        colliding > 0, colliding, len(T_link_object_poses), len(Q), float(dmin), first
+    )

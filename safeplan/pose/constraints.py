@@ -20,7 +20,7 @@ import numpy as np
 from safeplan.errors import InvalidInputError
 from safeplan.pose.charts import Chart
 from safeplan.pose.features import FeatureBatch
-from safeplan.pose.polytope import RowOrigin
+from safeplan.pose.polytope import RowTable
 from safeplan.tolerances import TOL
 
 __all__ = ["batch_constraints", "gram_schmidt_normals", "pose_jacobians"]
@@ -72,7 +72,7 @@ def gram_schmidt_normals(J: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]
 
 def batch_constraints(
     batch: FeatureBatch, chart: Chart, R_y: np.ndarray, t_y: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, list[RowOrigin]]:
+) -> tuple[np.ndarray, np.ndarray, RowTable]:
     """Rows of ``A x <= b`` contributed by the features of ``batch``.
 
     Raises:
@@ -100,8 +100,11 @@ def batch_constraints(
     reach = np.sum(N * Jj, -1) * batch.eps  # n_j . (eps_j J_j) > 0
     A = np.concatenate([N, -N], axis=1).reshape(-1, chart.dim)
     b = np.concatenate([centre + reach, -(centre - reach)], axis=1).reshape(-1)
-    origins = []
-    for fi in batch.indices:
-        for side in (1, -1):
-            origins.extend(RowOrigin(int(fi), name, side) for name in batch.model.sense)
+    k = batch.k
+    names = np.array(batch.model.sense)
+    origins = RowTable(
+        np.repeat(batch.indices, 2 * m),
+        np.tile(names, 2 * k),
+        np.tile(np.repeat([1, -1], m), k),
+    )
     return A, b, origins

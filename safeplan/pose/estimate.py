@@ -16,7 +16,7 @@ from safeplan.pose.charts import Chart, Pose, make_chart
 from safeplan.pose.constraints import batch_constraints
 from safeplan.pose.features import Feature, FeatureBatch, group_features
 from safeplan.pose.nominal import NominalResult, estimate_nominal
-from safeplan.pose.polytope import PosePolytope, RowOrigin
+from safeplan.pose.polytope import PosePolytope, RowTable
 from safeplan.pose.projection import project_nominal
 from safeplan.tolerances import TOL
 
@@ -72,7 +72,7 @@ class PoseBounds:
             InconsistentDataError: the constraints admit no pose.
         """
         P = build_polytope(self.batches, self.projected, self.chart(chart_name))
-        _check_feasible(P, self.is_consistent(self.nominal, TOL.contains))
+        _check_feasible(P, lambda: self.is_consistent(self.nominal, TOL.contains))
         return P
 
     @property
@@ -107,23 +107,33 @@ class PoseBounds:
 
 def build_polytope(batches: Sequence[FeatureBatch], projected, chart: Chart) -> PosePolytope:
     """Stack every feature's prism walls into one polytope in ``chart``."""
-    A_parts, b_parts, rows = [], [], []
+    A_parts, b_parts, tables = [], [], []
     for batch, (R_y, t_y) in zip(batches, projected, strict=True):
         A, b, origins = batch_constraints(batch, chart, R_y, t_y)
         A_parts.append(A)
         b_parts.append(b)
-        rows.extend(origins)
-    order = np.argsort([r.feature for r in rows], kind="stable")
+        tables.append(origins)
+    rows = RowTable.concatenate(tables)
+    order = np.argsort(rows.feature, kind="stable")  # rows in feature order
     A = np.vstack(A_parts)[order]
     b = np.concatenate(b_parts)[order]
-    rows_sorted: tuple[RowOrigin, ...] = tuple(rows[i] for i in order)
-    return PosePolytope(A, b, chart.x_nominal, chart.name, rows_sorted, chart.axis_names)
+    return PosePolytope(A, b, chart.x_nominal, chart.name, rows.take(order), chart.axis_names)
 
 
-def _check_feasible(P: PosePolytope, nominal_fits: bool) -> None:
+def _check_feasible(P: PosePolytope, nominal_fits) -> None:
+    """Raise InconsistentDataError (naming conflicting features) if ``P`` is empty.
+
+    ``nominal_fits()`` tells, only when needed, whether the nominal pose satisfies
+    every datum exactly (then the linearisation, not the data, is at fault).
+    """
     if P.contains(P.x_nominal, tol=0.0) or not P.is_empty:
         return  # the nominal pose is a witness: no LP needed
-    feats = sorted({r.feature for r in P.rows})
+    row_feature = (
+        np.array([r.feature for r in P.rows])
+        if not isinstance(P.rows, RowTable)
+        else P.rows.feature
+    )
+    feats = sorted({int(f) for f in row_feature})
     conflict = list(feats)
     if len(feats) <= 200:
         # deletion filter: drop every feature whose removal keeps the system infeasible
@@ -131,11 +141,11 @@ def _check_feasible(P: PosePolytope, nominal_fits: bool) -> None:
             trial = [g for g in conflict if g != f]
             if not trial:
                 continue
-            keep = np.array([r.feature in trial for r in P.rows])
+            keep = np.isin(row_feature, trial)
             sub = PosePolytope(P.A[keep], P.b[keep], P.x_nominal, P.chart)
             if sub.is_empty:
                 conflict = trial
-    if nominal_fits:
+    if nominal_fits():
         raise InconsistentDataError(
             "the linearised pose constraints do not intersect although the nominal pose fits "
             f"every datum: the errors are too large for the first-order method (features "

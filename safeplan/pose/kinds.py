@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeplan.pose.rotations import exp_so3, tilt_axes
+from safeplan.pose.rotations import cross3, exp_so3, tilt_axes
 
 __all__ = ["KINDS", "KindModel", "Motion"]
 
@@ -42,7 +42,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Minimal rotations taking unit vectors ``a`` (k, 3) onto ``b`` (k, 3)."""
-    axis = np.cross(a, b)
+    axis = cross3(a, b)
     s = np.linalg.norm(axis, axis=-1)
     c = np.sum(a * b, -1)
     ang = np.arctan2(s, c)
@@ -54,7 +54,7 @@ def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def _rotvec_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Rotation vectors (k, 3) of the minimal rotations taking ``a`` onto ``b``."""
-    axis = np.cross(a, b)
+    axis = cross3(a, b)
     s = np.linalg.norm(axis, axis=-1)
     c = np.sum(a * b, -1)
     ang = np.arctan2(s, c)
@@ -142,7 +142,7 @@ class KindModel:
         mo = self.motion(data, R_y, t_y)
         lever = (t_y - data["p"])[:, None, :]
         if self.space == "se3":
-            v = mo.tau + np.cross(mo.omega, lever)
+            v = mo.tau + cross3(mo.omega, lever)
         else:
             w = mo.omega[..., 0]
             v = mo.tau + w[..., None] * np.stack([-lever[..., 1], lever[..., 0]], -1)

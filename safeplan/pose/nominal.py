@@ -125,7 +125,9 @@ def _appendix3_rotation(features: Sequence[Feature]) -> np.ndarray:
     no wrap-around at pi unlike averaging rotation vectors).
     """
     if features[0].space != "se3":
-        raise InvalidInputError("the appendix3 method is defined for se3 only", where='field "nominal"')
+        raise InvalidInputError(
+            "the appendix3 method is defined for se3 only", where='field "nominal"'
+        )
     pairs = [(f.model["m"], f.direction) for f in features if f.direction is not None]
     acc = np.zeros((3, 3))
     total = 0.0

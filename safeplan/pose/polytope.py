@@ -8,16 +8,22 @@ may answer "not set" on unbounded rank-deficient systems).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from safeplan.errors import InconsistentDataError, InvalidInputError, UnboundedError
+from safeplan.errors import (
+    InconsistentDataError,
+    InvalidInputError,
+    SafeplanError,
+    UnboundedError,
+)
 from safeplan.tolerances import TOL
 
-__all__ = ["PosePolytope", "RowOrigin"]
+__all__ = ["PosePolytope", "RowOrigin", "RowTable"]
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,44 @@ class RowOrigin:
     feature: int
     variable: str
     side: int
+
+
+@dataclass(frozen=True, eq=False)
+class RowTable(Sequence):
+    """Row origins stored as arrays; indexing gives :class:`RowOrigin` values.
+
+    Attributes:
+        feature: (m,) feature index of each row.
+        variable: (m,) sense-variable name of each row.
+        side: (m,) +1 upper wall, -1 lower wall.
+    """
+
+    feature: np.ndarray
+    variable: np.ndarray
+    side: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.feature.shape[0])
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return [self[j] for j in range(*i.indices(len(self)))]
+        return RowOrigin(int(self.feature[i]), str(self.variable[i]), int(self.side[i]))
+
+    def take(self, index: np.ndarray) -> RowTable:
+        """The rows at ``index`` (an integer or boolean array)."""
+        return RowTable(self.feature[index], self.variable[index], self.side[index])
+
+    @classmethod
+    def concatenate(cls, tables: Sequence[RowTable]) -> RowTable:
+        """Rows of several tables, in order."""
+        if not tables:
+            return cls(np.zeros(0, int), np.zeros(0, str), np.zeros(0, int))
+        return cls(
+            np.concatenate([t.feature for t in tables]),
+            np.concatenate([t.variable for t in tables]),
+            np.concatenate([t.side for t in tables]),
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +97,7 @@ class PosePolytope:
     b: np.ndarray
     x_nominal: np.ndarray
     chart: str = "local"
-    rows: tuple[RowOrigin, ...] = ()
+    rows: Sequence[RowOrigin] = ()
     axis_names: tuple[str, ...] = field(default=())
 
     def __post_init__(self) -> None:
@@ -236,58 +280,79 @@ class PosePolytope:
         return np.array([self.extent(e) for e in np.eye(self.n)])
 
     @cached_property
-    def _vertices(self) -> np.ndarray | None:
-        """Vertices by qhull, or ``None`` when enumeration failed or would be costly."""
-        from scipy.spatial import HalfspaceIntersection, QhullError
+    def vertex_set(self) -> np.ndarray | None:
+        """Every vertex of the polytope (qhull), or None when it cannot be enumerated.
 
+        Flat polytopes (rows that hold with equality everywhere) are enumerated in
+        their affine hull. The set is checked against LP supports along the axes and
+        seeded random directions, so it is never a silent subset: a subset would
+        under-estimate supports and margins.
+        """
         if not self.bounded or self.m > TOL.max_vertex_rows:
             return None
+        A, b = self.A, self.b
+        tol = TOL.lp_feasibility * (1.0 + float(np.max(np.abs(b))))
         centre, radius = self.chebyshev
-        if radius <= TOL.lp_feasibility * (1.0 + float(np.max(np.abs(self.b)))):
-            return None  # flat polytope: qhull needs an interior point
-        H = np.hstack([self.A, -self.b[:, None]])
-        try:
-            hs = HalfspaceIntersection(H, centre)
-        except (QhullError, ValueError):
+        if radius > tol:
+            V = _qhull_vertices(A, b, centre)
+        else:
+            V = self._flat_vertices(centre, tol)
+        if V is None or not self._vertices_complete(V):
             return None
-        V = hs.intersections
-        V = V[np.all(np.isfinite(V), axis=1)]
-        scale = max(float(np.max(np.abs(V))), 1e-300)
-        key = np.round(V / scale, TOL.vertex_round)
-        _, idx = np.unique(key, axis=0, return_index=True)
-        return V[np.sort(idx)]
+        V.setflags(write=False)
+        return V
+
+    def _flat_vertices(self, centre: np.ndarray, tol: float) -> np.ndarray | None:
+        A, b = self.A, self.b
+        lows = -self.support(-A, method="lp")
+        eq = lows >= b - tol  # implicit equalities
+        _, sv, Vt = np.linalg.svd(A[eq])
+        rank = int(np.sum(sv > TOL.null_space * max(float(sv[0]), 1.0))) if sv.size else 0
+        N = Vt[rank:].T
+        x0 = np.asarray(centre, dtype=float)
+        if N.shape[1] == 0:
+            return x0[None, :]
+        Ar, br = A[~eq] @ N, b[~eq] - A[~eq] @ x0
+        if N.shape[1] == 1:
+            a = Ar[:, 0]
+            Y = np.array([[np.max(br[a < 0] / a[a < 0])], [np.min(br[a > 0] / a[a > 0])]])
+        else:
+            sub = PosePolytope(Ar, br, np.zeros(N.shape[1]), chart="affine hull")
+            c, r = sub.chebyshev
+            if r <= tol:
+                return None
+            Y = _qhull_vertices(Ar, br, c)
+            if Y is None:
+                return None
+        return x0 + Y @ N.T
+
+    def _vertices_complete(self, V: np.ndarray) -> bool:
+        rng = np.random.default_rng(7)
+        C = np.vstack([np.eye(self.n), -np.eye(self.n), rng.normal(size=(4 * self.n, self.n))])
+        by_vertices = np.max(C @ V.T, axis=1)
+        by_lp = self.support(C, method="lp")
+        scale = 1.0 + float(np.max(np.abs(V)))
+        return bool(np.all(by_vertices >= by_lp - TOL.lp_feasibility * scale))
 
     def vertices(self) -> np.ndarray:
-        """(nv, n) vertices of the polytope.
+        """(nv, n) every vertex of the polytope.
 
         Raises:
             UnboundedError: the polytope is unbounded (no finite vertex set).
+            SafeplanError: qhull could not enumerate it (use ``support(method="lp")``).
         """
         if not self.bounded:
             raise UnboundedError(
                 "the pose polytope is unbounded: it has no finite vertex set",
                 self.free_directions,
             )
-        V = self._vertices
+        V = self.vertex_set
         if V is None:
-            V = self._vertices_by_lp()
+            raise SafeplanError(
+                f"could not enumerate the vertices of this polytope ({self.m} rows); "
+                "LP support queries (method='lp') still work"
+            )
         return V
-
-    def _vertices_by_lp(self) -> np.ndarray:
-        """Vertex enumeration without qhull: from LP optima of many directions.
-
-        Used for flat or large polytopes; returns the LP-optimal vertices of the
-        coordinate directions and a fixed set of seeded random directions.
-        """
-        rng = np.random.default_rng(0)
-        D = np.vstack([np.eye(self.n), -np.eye(self.n), rng.normal(size=(40 * self.n, self.n))])
-        pts = []
-        for c in D:
-            ans = self._lp.maximize(c)
-            if ans.status == "optimal":
-                pts.append(ans.x)
-        V = np.array(pts)
-        return np.unique(np.round(V, 12), axis=0)
 
     def support(self, C: ArrayLike, method: str = "auto") -> np.ndarray:
         """Largest ``c . x`` over the polytope for every row ``c`` of ``C`` (k, n).
@@ -320,7 +385,7 @@ class PosePolytope:
                     f"the data leave {fd.shape[0]} pose direction(s) free",
                     fd,
                 )
-        V = None if method == "lp" else self._vertices
+        V = None if method == "lp" else self.vertex_set
         if method == "vertices" and V is None:
             V = self.vertices()
         if V is not None:
@@ -340,3 +405,19 @@ class PosePolytope:
         if not np.isfinite(self._max_one(c)):
             raise UnboundedError(f"unbounded along {c.tolist()}", self.free_directions)
         return self._lp.maximize(c).x
+
+
+def _qhull_vertices(A: np.ndarray, b: np.ndarray, interior: np.ndarray) -> np.ndarray | None:
+    """Vertices of ``A x <= b`` about an interior point by qhull, deduplicated; None on failure."""
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    try:
+        hs = HalfspaceIntersection(np.hstack([A, -b[:, None]]), interior)
+    except (QhullError, ValueError):
+        return None
+    V = hs.intersections
+    if not np.all(np.isfinite(V)):
+        return None
+    scale = max(float(np.max(np.abs(V))), TOL.zero)
+    _, idx = np.unique(np.round(V / scale, TOL.vertex_round), axis=0, return_index=True)
+    return V[np.sort(idx)].copy()

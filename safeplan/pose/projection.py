@@ -62,6 +62,6 @@ def project_nominal(
         z[:, m:] = step
         R_y, t_y = model.apply(batch.data, R_y, t_y, z)
         moved = np.linalg.norm(np.einsum("kns,ks->kn", WJ, step), axis=1)
-        if np.all(moved <= TOL.projection * max(length_scale, 1.0)):
+        if np.all(moved <= TOL.projection * length_scale):
             break
     return R_y, t_y, it

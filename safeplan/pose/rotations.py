@@ -10,6 +10,7 @@ import numpy as np
 from safeplan.tolerances import TOL
 
 __all__ = [
+    "cross3",
     "euler_zyz_from_matrix",
     "euler_zyz_rate_matrix",
     "exp_so3",
@@ -91,22 +92,26 @@ def rot_axis(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return exp_so3(np.asarray(axis, float) * np.asarray(angle, float)[..., None])
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross products of broadcastable (..., 3) arrays (faster than ``np.cross`` on small ones)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 def tilt_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tilt/offset axes of sensed unit vectors ``n`` (..., 3).
 
     ``e1 = unit(n x z)`` (``unit(n x x)`` when ``|n x z| < 1e-6``), ``e2 = n x e1``.
     """
     n = np.asarray(n, dtype=float)
-    nx, ny, nz = n[..., 0], n[..., 1], n[..., 2]
-    zero = np.zeros_like(nx)
-    a = np.stack([ny, -nx, zero], -1)  # n x z, written out: np.cross is slow on small arrays
-    na = np.sqrt(nx * nx + ny * ny)[..., None]
-    alt = np.stack([zero, nz, -ny], -1)  # n x x
+    zero = np.zeros(n.shape[:-1])
+    a = np.stack([n[..., 1], -n[..., 0], zero], axis=-1)  # n x z
+    alt = np.stack([zero, n[..., 2], -n[..., 1]], axis=-1)  # n x x
+    na = np.sqrt(a[..., 0] ** 2 + a[..., 1] ** 2)[..., None]
     a = np.where(na < TOL.axis_pole, alt, a)
-    e1 = a / np.sqrt(np.sum(a * a, -1, keepdims=True))
-    ax, ay, az = e1[..., 0], e1[..., 1], e1[..., 2]
-    e2 = np.stack([ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax], -1)
-    return e1, e2
+    e1 = a / np.sqrt(np.sum(a * a, axis=-1, keepdims=True))
+    return e1, cross3(n, e1)
 
 
 def matrix_from_euler_zyz(ang: np.ndarray) -> np.ndarray:

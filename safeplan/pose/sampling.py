@@ -57,7 +57,9 @@ def sample_polytope(
     return np.array(out[:n])
 
 
-def sample_consistent_poses(bounds, n: int, rng: np.random.Generator, grow: float = 1.5) -> list[Pose]:
+def sample_consistent_poses(
+    bounds, n: int, rng: np.random.Generator, grow: float = 1.5
+) -> list[Pose]:
     """Poses satisfying every datum's bounds EXACTLY (the non-linearised consistent set).
 
     Candidates are hit-and-run samples of the polytope grown by ``grow`` about its
