@@ -58,8 +58,6 @@ def _assert_pieces_contain(sw, shape, X, R0=R_NOM, t0=T_NOM):
 @pytest.mark.parametrize("shape", (*ALL_SHAPES, BRACKET), ids=lambda s: s.kind)
 @pytest.mark.parametrize("method", ["vertices", "lp"])
 def test_swept_hull_contains_every_sampled_posed_object(shape, method):
-    if method == "lp" and shape.kind == "capsule":
-        pytest.skip("1000 hull vertices x 70 directions of LPs: covered by the vertex method")
     rng = np.random.default_rng(20)
     P = random_polytope(rng, scale=3.0)
     model = MarginModel.build(P, shape, R_NOM, method)

@@ -419,17 +419,31 @@ def _linear_support_lp(
             ) from exc
         return s + np.max(D @ r.T, axis=1)
     nq = r.shape[0]
-    rot = np.cross(r[None, :, :], D[:, None, :])
-    C = np.concatenate([np.repeat(D[:, None, :], nq, axis=1), rot], axis=2).reshape(-1, 6)
+    rot = np.cross(r[None, :, :], D[:, None, :])  # (nd, nq, 3): r_q x d
+    base = D @ r.T  # (nd, nq)
+    C_all = np.concatenate([np.repeat(D[:, None, :], nq, axis=1), rot], axis=2)
     try:
-        s = polytope.support(C, method="lp")
+        # one LP per direction for the translation part and for the leading point
+        T = polytope.support(np.hstack([D, np.zeros_like(D)]), method="lp")
+        lead = np.argmax(base, axis=1)
+        rows = np.arange(len(D))
+        lower = base[rows, lead] + polytope.support(C_all[rows, lead], method="lp")
+        # LP_q <= T + |r_q x d| |w|_max: skip points that cannot beat the leader
+        upper = base + T[:, None] + np.linalg.norm(rot, axis=2) * _w_bound(polytope)
+        cand = upper >= lower[:, None] - TOL.lp_feasibility * (1.0 + np.abs(lower[:, None]))
+        cand[rows, lead] = False
+        ii, qq = np.nonzero(cand)
+        s_c = polytope.support(C_all[ii, qq], method="lp") if ii.size else np.zeros(0)
     except UnboundedError as exc:
+        C = C_all.reshape(-1, 6)
         bad = _first_unbounded(polytope, C)
         k = bad // nq if bad is not None else 0
         raise _unbounded(
             f"the margin along direction {np.round(D[k], 6).tolist()}", polytope
         ) from exc
-    return np.max(s.reshape(len(D), nq) + D @ r.T, axis=1)
+    out = lower.copy()
+    np.maximum.at(out, ii, base[ii, qq] + s_c)
+    return out
 
 
 def _first_unbounded(polytope: PosePolytope, C: np.ndarray) -> int | None:
