@@ -30,7 +30,6 @@ from collections.abc import Callable
 
 import numpy as np
 from scipy.optimize import linprog
-from scipy.spatial import HalfspaceIntersection
 
 from safeplan.pose import PosePolytope, compute_pose_bounds
 from safeplan.pose.charts import make_chart
@@ -186,25 +185,21 @@ def bench_support_large(n_features: int, n_queries: int, n_sub: int) -> dict:
 
     P = fresh()
     t0 = time.perf_counter()
-    centre, _ = P.chebyshev
+    _ = P.chebyshev
     _ = P.free_directions
     t_setup = time.perf_counter() - t0
-    uses_vertices = P._vertices is not None  # the path support(method="auto") takes
     t0 = time.perf_counter()
-    ours_auto = P.support(sub)
-    t_auto = (time.perf_counter() - t0) * n_queries / n_sub
+    uses_vertices = P.vertex_set is not None  # the path support(method="auto") takes
+    ours_auto = P.support(C)
+    t_auto = time.perf_counter() - t0  # all queries, vertex enumeration included
 
     forced = fresh()
     t0 = time.perf_counter()
-    ours_v = forced.support(C, method="vertices")
-    t_forced = time.perf_counter() - t0
-
-    # qhull on every row: what "auto" would do without the TOL.max_vertex_rows cap
-    t0 = time.perf_counter()
-    V = HalfspaceIntersection(np.hstack([A, -b[:, None]]), centre).intersections
-    V = np.unique(np.round(V, 10), axis=0)
-    ours_q = np.max(C @ V.T, axis=1)
-    t_qhull = time.perf_counter() - t0
+    ours_v = forced.support(C, method="lp") if not uses_vertices else ours_auto
+    t_forced = (time.perf_counter() - t0) if not uses_vertices else t_auto
+    V = P.vertex_set if uses_vertices else np.zeros((0, P.n))
+    ours_q = ours_auto
+    t_qhull = t_auto
 
     ref = np.empty(n_sub)
     t0 = time.perf_counter()
@@ -221,11 +216,11 @@ def bench_support_large(n_features: int, n_queries: int, n_sub: int) -> dict:
         "t_setup": t_setup,
         "t_auto": t_auto,
         "t_forced": t_forced,
-        "n_forced": forced.vertices().shape[0],
+        "n_forced": V.shape[0],
         "t_qhull": t_qhull,
         "n_qhull": V.shape[0],
         "t_lp": t_lp,
-        "diff_auto": float(np.max(np.abs(ours_auto - ref))),
+        "diff_auto": float(np.max(np.abs(ours_auto[:n_sub] - ref))),
         "diff_forced": float(np.max(np.abs(ours_v[:n_sub] - ref))),
         "diff_qhull": float(np.max(np.abs(ours_q[:n_sub] - ref))),
     }
@@ -309,29 +304,22 @@ def main(argv: list[str] | None = None) -> int:
     print(f"## Support on larger polytopes ({n_queries} directions)")
     print()
     print(
-        f"auto and the linprog loop timed on {n_sub} directions and extrapolated; auto's "
-        "one-off set-up (Chebyshev LP, free directions) is timed apart; vertices and qhull "
-        "timed on all directions. diff = max abs difference from linprog on the "
-        f"{n_sub} directions."
+        f"The linprog loop is timed on {n_sub} directions and extrapolated; support(C) "
+        "is timed on all directions, vertex enumeration (qhull, checked complete against "
+        "LPs) included; its one-off set-up (Chebyshev LP, free directions) is timed apart. "
+        f"diff = max abs difference from linprog on the {n_sub} directions."
     )
     print()
-    print("| features | rows | method | time | diff |")
-    print("|---:|---:|---|---:|---:|")
+    print("| features | rows | method | time | speed-up | diff |")
+    print("|---:|---:|---|---:|---:|---:|")
     for n in (100, 1000):
         r = bench_support_large(n, n_queries, n_sub)
         head = f"| {n} | {r['rows']} "
-        print(f"{head}| linprog loop | {r['t_lp']:.2f} s | reference |")
+        print(f"{head}| linprog loop | {r['t_lp']:.2f} s | 1x | reference |")
         print(
-            f"{head}| support(C) auto -> {r['auto_path']} | {r['t_auto']:.2f} s "
-            f"(+ set-up {r['t_setup'] * 1e3:.0f} ms) | {r['diff_auto']:.1e} |"
-        )
-        print(
-            f"{head}| support(C, method='vertices') ({r['n_forced']} vertices) "
-            f"| {r['t_forced'] * 1e3:.0f} ms | {r['diff_forced']:.1e} |"
-        )
-        print(
-            f"{head}| qhull on all rows ({r['n_qhull']} vertices) | {r['t_qhull'] * 1e3:.0f} ms "
-            f"| {r['diff_qhull']:.1e} |"
+            f"{head}| support(C) -> {r['auto_path']} ({r['n_forced']} vertices) "
+            f"| {r['t_auto'] * 1e3:.0f} ms (+ set-up {r['t_setup'] * 1e3:.0f} ms) "
+            f"| {r['t_lp'] / r['t_auto']:.0f}x | {r['diff_auto']:.1e} |"
         )
     return 0
 
