@@ -36,7 +36,8 @@ print(
 model = MarginModel.build(bounds.polytope, scenario.object_shape, bounds.nominal.rotation)
 up = model.margin([0, 0, 1])
 print(
-    f"margin straight up: {up.margin_m[0] * 1000:.2f} mm; scalar padding: {model.padding.padding_m * 1000:.2f} mm"
+    f"margin straight up: {up.margin_m[0] * 1000:.2f} mm; "
+    f"scalar padding: {model.padding.padding_m * 1000:.2f} mm"
 )
 
 # 3. is a shelf board 2 mm above the part's nominal top clear for every pose the data allow?
@@ -55,6 +56,7 @@ scene = scene_from_dict(
 report = check_clearance(model, bounds.nominal.homogeneous(), scene)
 for ob in report.obstacles:
     print(
-        f"{ob.name}: gap {ob.gap_m * 1000:.2f} mm, margin {ob.margin_m * 1000:.2f} mm -> {ob.status} (decided by the {ob.decided_by} test)"
+        f"{ob.name}: gap {ob.gap_m * 1000:.2f} mm, margin {ob.margin_m * 1000:.2f} mm "
+        f"-> {ob.status} (decided by the {ob.decided_by} test)"
     )
 print("SAFE" if report.safe else "NOT PROVEN SAFE")

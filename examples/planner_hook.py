@@ -33,5 +33,6 @@ print(f"clearance at the via-point: {checker.clearance(path[len(path) // 2]) * 1
 # the same checker inside OMPL (RRTConnect, certified edges)
 run = run_task(task, seed=2)
 print(
-    f"OMPL: {run.result.status.value}, {len(run.result.path)} waypoints, certified: {run.result.certified}"
+    f"OMPL: {run.result.status.value}, {len(run.result.path)} waypoints, "
+    f"certified: {run.result.certified}"
 )
