@@ -97,7 +97,8 @@ def box_features(
     Returns:
         Feature dicts whose data are consistent with ``pose`` within their bounds.
     """
-    faces, edges, verts = _box_elements(np.asarray(size, float))
+    size = np.asarray(size, float)
+    faces, edges, verts = _box_elements(size)
     # faces and edges along distinct axes first, so that a few features fix the pose
     axes = rng.permutation(3)
     signs = rng.integers(0, 2, 3)
@@ -105,65 +106,83 @@ def box_features(
     f_order = f_first + [2 * a + 1 - s for a, s in zip(axes, signs, strict=True)]
     e_order = [4 * a + int(rng.integers(0, 4)) for a in axes]
     e_order += [int(i) for i in rng.permutation(12) if int(i) not in e_order]
-    order = {"f": f_order, "e": e_order, "v": rng.permutation(8)}
-    used = {"f": 0, "e": 0, "v": 0}
+    v_order = rng.permutation(8)
+
+    def pick(slot: str, count: int):
+        if slot == "f":
+            m, d, ax = faces[f_order[count % 6]]
+            q = rng.uniform(-0.4, 0.4, 3) * size
+            q[ax] = d * m[ax]
+            return m, d, q
+        if slot == "e":
+            u, m, half = edges[e_order[count % 12]]
+            return u, m, u + rng.uniform(-0.8, 0.8) * half * m
+        return (verts[v_order[count % 8]],)
+
+    return _sensed_features(rng, kinds, pick, pose, position_error_m, tilt_error_rad, fill)
+
+
+_SLOT = {"face": "f", "face_point": "f", "edge": "e", "edge_point": "e", "vertex": "v"}
+
+
+def _spec(rng, kind: str, element, R, t, ep: float, et: float, fill: float) -> dict:
+    """One sensed-feature dict: the model element seen at the true pose, perturbed."""
+    if kind in ("face", "face_point"):
+        m, d, q = element
+        n_true = R @ m
+        p = R @ q + t + rng.uniform(-fill, fill) * ep * n_true
+        spec = {"kind": "face", "model": {"normal": m.tolist(), "offset": float(d)}}
+        spec["point"] = p.tolist()
+        if kind == "face":
+            spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
+            spec["bounds"] = {"offset": ep, "tilt": [et, et]}
+        else:
+            spec["bounds"] = {"offset": ep}
+        return spec
+    if kind in ("edge", "edge_point"):
+        u, m, q = element
+        n_true = R @ m
+        e1, e2 = tilt_axes(n_true[None])
+        off = rng.uniform(-fill, fill, 2) * ep
+        p = R @ q + t + off[0] * e1[0] + off[1] * e2[0]
+        spec = {"kind": "edge", "model": {"point": u.tolist(), "direction": m.tolist()}}
+        spec["point"] = p.tolist()
+        if kind == "edge":
+            spec["direction"] = _perturb_dir(rng, n_true, fill * et).tolist()
+            spec["bounds"] = {"position": [ep, ep], "tilt": [et, et]}
+        else:
+            spec["bounds"] = {"position": [ep, ep]}
+        return spec
+    (u,) = element
+    p = R @ u + t + rng.uniform(-fill, fill, 3) * ep
+    return {
+        "kind": "vertex",
+        "model": {"point": u.tolist()},
+        "point": p.tolist(),
+        "bounds": {"position": [ep, ep, ep]},
+    }
+
+
+def _sensed_features(rng, kinds, pick, pose: Pose, ep: float, et: float, fill: float) -> list[dict]:
+    """Feature dicts for ``kinds``; ``pick(slot, count)`` chooses the model elements.
+
+    Each datum is redrawn (up to 50 times) until the true pose satisfies its bounds
+    exactly, so the true pose is consistent with the data by construction.
+    """
     R, t = pose.rotation, pose.position
-    ep, et = position_error_m, tilt_error_rad
+    used = {"f": 0, "e": 0, "v": 0}
     out = []
     for kind in kinds:
+        if kind not in _SLOT:
+            raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
+        slot = _SLOT[kind]
         for _ in range(50):
-            if kind in ("face", "face_point"):
-                m, d, ax = faces[order["f"][used["f"] % 6]]
-                q = rng.uniform(-0.4, 0.4, 3) * np.asarray(size, float)
-                q[ax] = d * m[ax]
-                n_true = R @ m
-                p = R @ q + t + rng.uniform(-fill, fill) * ep * n_true
-                spec = {
-                    "kind": "face",
-                    "model": {"normal": m.tolist(), "offset": float(d)},
-                    "point": p.tolist(),
-                }
-                if kind == "face":
-                    spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
-                    spec["bounds"] = {"offset": ep, "tilt": [et, et]}
-                else:
-                    spec["bounds"] = {"offset": ep}
-            elif kind in ("edge", "edge_point"):
-                u, m, half = edges[order["e"][used["e"] % 12]]
-                q = u + rng.uniform(-0.8, 0.8) * half * m
-                n_true = R @ m
-                e1, e2 = tilt_axes(n_true[None])
-                off = rng.uniform(-fill, fill, 2) * ep
-                p = R @ q + t + off[0] * e1[0] + off[1] * e2[0]
-                spec = {
-                    "kind": "edge",
-                    "model": {"point": u.tolist(), "direction": m.tolist()},
-                    "point": p.tolist(),
-                }
-                if kind == "edge":
-                    spec["direction"] = _perturb_dir(rng, n_true, fill * et).tolist()
-                    spec["bounds"] = {"position": [ep, ep], "tilt": [et, et]}
-                else:
-                    spec["bounds"] = {"position": [ep, ep]}
-            elif kind == "vertex":
-                u = verts[order["v"][used["v"] % 8]]
-                p = R @ u + t + rng.uniform(-fill, fill, 3) * ep
-                spec = {
-                    "kind": "vertex",
-                    "model": {"point": u.tolist()},
-                    "point": p.tolist(),
-                    "bounds": {"position": [ep, ep, ep]},
-                }
-            else:
-                raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
+            spec = _spec(rng, kind, pick(slot, used[slot]), R, t, ep, et, fill)
             f = Feature.from_dict(spec)
-            batch = group_features([f])[0]
-            r = f.model_kind.residual(batch.data, R, t)[0] / f.eps
+            r = f.model_kind.residual(group_features([f])[0].data, R, t)[0] / f.eps
             if np.all(np.abs(r) <= 1.0):
                 break
-        used[
-            {"face": "f", "face_point": "f", "edge": "e", "edge_point": "e", "vertex": "v"}[kind]
-        ] += 1
+        used[slot] += 1
         out.append(spec)
     return out
 
@@ -250,74 +269,24 @@ def polyhedron_features(
         chosen.append(nxt)
         pool.remove(nxt)
     chosen += [i for i in order_p if i not in chosen]
-    e_len = [e[2] for e in edges]
-    order_e = list(np.argsort(e_len)[::-1])
+    order_e = list(np.argsort([e[2] for e in edges])[::-1])
     order_v = list(rng.permutation(len(corners)))
-    R, t = pose.rotation, pose.position
-    ep, et = position_error_m, tilt_error_rad
-    used = {"f": 0, "e": 0, "v": 0}
-    out = []
-    for kind in kinds:
-        for _ in range(50):
-            if kind in ("face", "face_point"):
-                m, d, tris = planes[chosen[used["f"] % len(chosen)]]
-                tri = tris[rng.integers(len(tris))]
-                w = rng.dirichlet(np.ones(3) * 3)
-                q = w @ tri
-                n_true = R @ m
-                p = R @ q + t + rng.uniform(-fill, fill) * ep * n_true
-                spec = {
-                    "kind": "face",
-                    "model": {"normal": m.tolist(), "offset": d},
-                    "point": p.tolist(),
-                }
-                if kind == "face":
-                    spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
-                    spec["bounds"] = {"offset": ep, "tilt": [et, et]}
-                else:
-                    spec["bounds"] = {"offset": ep}
-            elif kind in ("edge", "edge_point"):
-                if not edges:
-                    raise ValueError("the mesh has no sharp straight edge")
-                u, m, length = edges[order_e[used["e"] % len(edges)]]
-                q = u + rng.uniform(0.1, 0.9) * length * m
-                n_true = R @ m
-                e1, e2 = tilt_axes(n_true[None])
-                off = rng.uniform(-fill, fill, 2) * ep
-                p = R @ q + t + off[0] * e1[0] + off[1] * e2[0]
-                spec = {
-                    "kind": "edge",
-                    "model": {"point": u.tolist(), "direction": m.tolist()},
-                    "point": p.tolist(),
-                }
-                if kind == "edge":
-                    spec["direction"] = _perturb_dir(rng, n_true, fill * et).tolist()
-                    spec["bounds"] = {"position": [ep, ep], "tilt": [et, et]}
-                else:
-                    spec["bounds"] = {"position": [ep, ep]}
-            elif kind == "vertex":
-                if len(corners) == 0:
-                    raise ValueError("the mesh has no corner vertex")
-                u = corners[order_v[used["v"] % len(corners)]]
-                p = R @ u + t + rng.uniform(-fill, fill, 3) * ep
-                spec = {
-                    "kind": "vertex",
-                    "model": {"point": u.tolist()},
-                    "point": p.tolist(),
-                    "bounds": {"position": [ep, ep, ep]},
-                }
-            else:
-                raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
-            f = Feature.from_dict(spec)
-            batch = group_features([f])[0]
-            r = f.model_kind.residual(batch.data, R, t)[0] / f.eps
-            if np.all(np.abs(r) <= 1.0):
-                break
-        used[
-            {"face": "f", "face_point": "f", "edge": "e", "edge_point": "e", "vertex": "v"}[kind]
-        ] += 1
-        out.append(spec)
-    return out
+
+    def pick(slot: str, count: int):
+        if slot == "f":
+            m, d, tris = planes[chosen[count % len(chosen)]]
+            tri = tris[rng.integers(len(tris))]
+            return m, d, rng.dirichlet(np.ones(3) * 3) @ tri
+        if slot == "e":
+            if not edges:
+                raise ValueError("the mesh has no sharp straight edge")
+            u, m, length = edges[order_e[count % len(edges)]]
+            return u, m, u + rng.uniform(0.1, 0.9) * length * m
+        if len(corners) == 0:
+            raise ValueError("the mesh has no corner vertex")
+        return (corners[order_v[count % len(corners)]],)
+
+    return _sensed_features(rng, kinds, pick, pose, position_error_m, tilt_error_rad, fill)
 
 
 def l_bracket_mesh(
