@@ -9,6 +9,7 @@ import numpy as np
 from safeplan.geometry import Box, Capsule, Cone, Cylinder, Mesh, Shape, Sphere
 from safeplan.pose.polytope import PosePolytope
 from safeplan.pose.rotations import exp_so3
+from safeplan.pose.sampling import sample_polytope
 
 DATA = Path(__file__).parent / "data" / "margins"
 
@@ -34,33 +35,13 @@ def random_polytope(rng: np.random.Generator, m: int = 16, scale: float = 1.0) -
     raise AssertionError("no bounded random polytope")
 
 
-def hit_and_run(P: PosePolytope, n: int, rng: np.random.Generator, burn: int = 20) -> np.ndarray:
-    """(n, 6) points inside ``P`` by hit-and-run from the Chebyshev centre."""
-    x, _ = P.chebyshev
-    x = np.array(x, dtype=float)
-    out = []
-    A, b = P.A, P.b
-    for i in range(burn + n):
-        u = rng.normal(size=6) * SCALES
-        Au = A @ u
-        s = b - A @ x
-        with np.errstate(divide="ignore"):
-            t = s / Au
-        hi = np.min(t[Au > 0])
-        lo = np.max(t[Au < 0])
-        x = x + rng.uniform(lo, hi) * u
-        if i >= burn:
-            out.append(x.copy())
-    return np.array(out)
-
-
 def pose_samples(P: PosePolytope, n: int, rng: np.random.Generator) -> np.ndarray:
     """Vertices (the worst cases), random edge points and hit-and-run interior points."""
     V = P.vertices()
     i, j = rng.integers(0, len(V), (2, n))
     lam = rng.uniform(size=(n, 1))
     edges = lam * V[i] + (1 - lam) * V[j]
-    return np.vstack([V, edges, hit_and_run(P, n, rng)])
+    return np.vstack([V, edges, sample_polytope(P, n, rng, include_vertices=False)])
 
 
 def exact_pose(x: np.ndarray, R_nom: np.ndarray, t_nom: np.ndarray):

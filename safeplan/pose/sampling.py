@@ -11,6 +11,7 @@ import numpy as np
 from safeplan.errors import UnboundedError
 from safeplan.pose.charts import Pose
 from safeplan.pose.polytope import PosePolytope
+from safeplan.tolerances import TOL
 
 __all__ = ["sample_consistent_poses", "sample_polytope"]
 
@@ -39,10 +40,12 @@ def sample_polytope(
     A, b = polytope.A, polytope.b
     x, _ = polytope.chebyshev
     x = x.copy()
-    burn = 10
+    # directions scaled by the polytope's widths: metres and radians mix well
+    ext = polytope.extents()
+    scale = np.maximum(ext[:, 1] - ext[:, 0], TOL.zero)
+    burn = 20
     while len(out) < n:
-        d = rng.normal(size=polytope.n)
-        d /= np.linalg.norm(d)
+        d = rng.normal(size=polytope.n) * scale
         Ad = A @ d
         slack = b - A @ x
         with np.errstate(divide="ignore"):
