@@ -135,13 +135,16 @@ class Chart:
             return np.stack([np.stack([c, -s], -1), np.stack([s, c], -1)], -2), X[:, :2].copy()
         return matrix_from_euler_zyz(X[:, 3:]), X[:, :3].copy()
 
-    def columns(self, R_y: np.ndarray, v: np.ndarray, omega: np.ndarray) -> np.ndarray:
+    def columns(
+        self, R_y: np.ndarray, v: np.ndarray, omega: np.ndarray, w: np.ndarray | None = None
+    ) -> np.ndarray:
         """Pose-Jacobian columns (k, n, nvar) from world twists at poses ``R_y``.
 
         Args:
             R_y: (k, d, d) rotations where the twists act.
             v: (k, nvar, d) origin velocities.
             omega: (k, nvar, r) angular velocities (world frame).
+            w: (k, 3) local-chart rotation coordinates of ``R_y``, if already known.
 
         Raises:
             SingularChartError: the Euler chart is singular at some ``R_y``.
@@ -149,7 +152,8 @@ class Chart:
         if self.name == "se2":
             return np.concatenate([v, omega], axis=-1).transpose(0, 2, 1)
         if self.name == "local":
-            w = log_so3(R_y @ self.nominal.rotation.T)
+            if w is None:
+                w = log_so3(R_y @ self.nominal.rotation.T)
             M = left_jacobian_inv(w)
         else:
             M = []

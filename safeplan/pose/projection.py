@@ -49,8 +49,11 @@ def project_nominal(
     while it < TOL.projection_iters:
         it += 1
         v, omega = model.twists(batch.data, R_y, t_y)
-        J = local.columns(R_y, v, omega)[:, :, m:]  # (k, n, s): df/dpsi in the chart
-        diff = x_nom - local.coords(R_y, t_y)  # (k, n)
+        x_y = local.coords(R_y, t_y)  # (k, n)
+        w_y = x_y[:, 3:] if local.name == "local" else None
+        # df/dpsi in the chart: the symmetry columns only
+        J = local.columns(R_y, v[:, m:], omega[:, m:], w_y)  # (k, n, s)
+        diff = x_nom - x_y
         WJ = w[None, :, None] * J
         Wd = w[None, :] * diff
         # HPROJ: least-squares step onto the tangent plane (normal equations; the
