@@ -40,6 +40,8 @@ def _markdown(summary: dict, meta: dict) -> str:
         f"{meta['tightness_trials']} with tightness sampling; safeplan {meta['safeplan']}, "
         f"numpy {meta['numpy']}, Python {meta['python']}; {meta['seconds']:.0f} s).",
         "",
+        "Unbounded: fraction of trials whose data leave a pose direction free (reported as "
+        "unbounded, excluded from the other columns). "
         "Coverage: fraction of trials whose true pose lies in the linearised polytope. "
         "Coverage (margins): fraction whose true posed object stays within nominal reach + "
         "margin (linear part + rotation remainder) along 200 directions. Empty: the "
@@ -47,16 +49,17 @@ def _markdown(summary: dict, meta: dict) -> str:
         "exactly-consistent sampled poses (median over axes and trials; >= 1 is conservative). "
         "Margin ratio: margin / largest sampled reach (median).",
         "",
-        "| object | features | error (mm / deg) | trials | coverage | coverage (margins) | empty "
-        "| extent ratio | margin ratio |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| object | features | error (mm / deg) | trials | unbounded | coverage "
+        "| coverage (margins) | empty | extent ratio | margin ratio |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in summary["cells"]:
         er = f"{r['extent_ratio_median']:.2f}" if r["extent_ratio_median"] is not None else "-"
         mr = f"{r['margin_ratio_median']:.2f}" if r["margin_ratio_median"] is not None else "-"
         lines.append(
             f"| {r['object']} | {r['features']} | {r['error_mm']:g} / {r['error_deg']:g} | "
-            f"{r['trials']} | {r['coverage']:.1%} | {r['coverage_margin']:.1%} | "
+            f"{r['trials']} | {r['unbounded']:.1%} | {r['coverage']:.1%} | "
+            f"{r['coverage_margin']:.1%} | "
             f"{r['empty']:.1%} | {er} | {mr} |"
         )
     lines += ["", "Error size at which coverage (all objects pooled) first drops below 99.9 %:", ""]

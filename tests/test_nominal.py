@@ -141,3 +141,25 @@ def test_contradicting_faces_are_inconsistent_and_named():
     with pytest.raises(InconsistentDataError, match=r"features \[0, 1\] conflict") as info:
         _ = pb.polytope
     assert info.value.conflicting == (0, 1)
+
+
+def test_noisy_faces_around_one_axis_leave_the_axial_slide_free():
+    """Four side faces of a box, noisy: the slide along the box's z axis stays free.
+
+    Each feature is linearised at its own pose, so without care the walls would be
+    tilted against the exact symmetry by rounding-level amounts and bound the slide
+    at a spurious extent of metres; it must be reported as unbounded instead.
+    """
+    rng = np.random.default_rng(3)
+    pose = random_pose(rng)
+    specs = box_features(rng, [0.1, 0.2, 0.15], pose, ["face"] * 6)
+    side = [s for s in specs if abs(s["model"]["normal"][2]) < 0.5]
+    feats = [Feature.from_dict(s, i) for i, s in enumerate(side)]
+    pb = compute_pose_bounds(feats)
+    fd = pb.free_directions
+    assert fd.shape[0] == 1
+    axis = pb.nominal.rotation[:, 2]
+    assert abs(abs(fd[0, :3] @ axis) - 1.0) < 1e-6  # the slide along the box's axis
+    ext = pb.deviation_extents()
+    assert np.all(np.isfinite(ext[3:]))  # rotations are bounded
+    assert pb.polytope.extent(np.concatenate([axis, np.zeros(3)])) == (-np.inf, np.inf)

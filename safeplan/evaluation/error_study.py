@@ -119,6 +119,7 @@ def error_trial(p: dict) -> dict:
     violation = float(np.max((P.A @ x - P.b) / half))
     out.update(empty=False, covered=violation <= _COVER_SLACK, violation=violation)
     if not P.bounded:
+        # the data leave a pose direction free: reported as such, not scored as coverage
         out.update(covered_margin=False, unbounded=True)
         return out
     model = MarginModel.build(P, shape, pb.nominal.rotation)
@@ -156,14 +157,17 @@ def summarise(results: list[dict]) -> dict:
     for r in results:
         cells.setdefault((r["object"], r["features"], r["error_mm"]), []).append(r)
     rows = []
-    for (obj, fs, err), rs in sorted(cells.items()):
-        n = len(rs)
+    for (obj, fs, err), rs_all in sorted(cells.items()):
+        # trials whose data leave a direction free are counted apart (no bounded claim)
+        rs = [r for r in rs_all if not r.get("unbounded")]
+        n = max(len(rs), 1)
         row = {
             "object": obj,
             "features": fs,
             "error_mm": err,
             "error_deg": err * 0.5,
-            "trials": n,
+            "trials": len(rs_all),
+            "unbounded": (len(rs_all) - len(rs)) / len(rs_all),
             "coverage": sum(r["covered"] for r in rs) / n,
             "coverage_margin": sum(bool(r.get("covered_margin")) for r in rs) / n,
             "empty": sum(bool(r.get("empty")) for r in rs) / n,
@@ -181,7 +185,8 @@ def summarise(results: list[dict]) -> dict:
             sel = [r for r in rows if r["features"] == fs and r["error_mm"] == err]
             if not sel:
                 continue
-            cov = sum(r["coverage"] * r["trials"] for r in sel) / sum(r["trials"] for r in sel)
+            w = [r["trials"] * (1 - r["unbounded"]) for r in sel]
+            cov = sum(r["coverage"] * wi for r, wi in zip(sel, w, strict=True)) / max(sum(w), 1)
             if cov < 0.999:
                 first = err
                 break

@@ -71,7 +71,8 @@ class PoseBounds:
         Raises:
             InconsistentDataError: the constraints admit no pose.
         """
-        P = build_polytope(self.batches, self.projected, self.chart(chart_name))
+        free = self.nominal_result.free_directions
+        P = build_polytope(self.batches, self.projected, self.chart(chart_name), free)
         _check_feasible(P, lambda: self.is_consistent(self.nominal, TOL.contains))
         return P
 
@@ -105,8 +106,22 @@ class PoseBounds:
         return P.extents() - P.x_nominal[:, None]
 
 
-def build_polytope(batches: Sequence[FeatureBatch], projected, chart: Chart) -> PosePolytope:
-    """Stack every feature's prism walls into one polytope in ``chart``."""
+def build_polytope(
+    batches: Sequence[FeatureBatch], projected, chart: Chart, free: np.ndarray | None = None
+) -> PosePolytope:
+    """Stack every feature's prism walls into one polytope in ``chart``.
+
+    Args:
+        batches: the features, by kind.
+        projected: per batch, the projected poses (Appendix IV).
+        chart: the chart of the result.
+        free: (k, n) local-chart directions the data leave free (found at the nominal
+            pose). Each feature is linearised at its own pose, so its walls can be
+            tilted by rounding-level amounts against an exact symmetry of all the data,
+            which would bound a free direction at a spurious, enormous extent. The
+            rows are made exactly orthogonal to the free directions instead, so the
+            polytope is unbounded along them, as the data are.
+    """
     A_parts, b_parts, tables = [], [], []
     for batch, (R_y, t_y) in zip(batches, projected, strict=True):
         A, b, origins = batch_constraints(batch, chart, R_y, t_y)
@@ -117,7 +132,22 @@ def build_polytope(batches: Sequence[FeatureBatch], projected, chart: Chart) -> 
     order = np.argsort(rows.feature, kind="stable")  # rows in feature order
     A = np.vstack(A_parts)[order]
     b = np.concatenate(b_parts)[order]
+    if free is not None and free.shape[0]:
+        F = chart_directions(chart, free)
+        A = A - (A @ F.T) @ F
     return PosePolytope(A, b, chart.x_nominal, chart.name, rows.take(order), chart.axis_names)
+
+
+def chart_directions(chart: Chart, local_dirs: np.ndarray) -> np.ndarray:
+    """Orthonormal chart-coordinate basis of local-chart directions at the nominal pose."""
+    D = np.atleast_2d(np.asarray(local_dirs, float))
+    if chart.name == "euler_zyz":
+        from safeplan.pose.rotations import euler_zyz_from_matrix, euler_zyz_rate_matrix
+
+        E = euler_zyz_rate_matrix(euler_zyz_from_matrix(chart.nominal.rotation))
+        D = np.hstack([D[:, :3], np.linalg.solve(E, D[:, 3:].T).T])
+    q, _ = np.linalg.qr(D.T)
+    return q.T
 
 
 def _check_feasible(P: PosePolytope, nominal_fits) -> None:

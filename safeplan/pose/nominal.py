@@ -201,16 +201,22 @@ def _increment(R: np.ndarray, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray,
 
 
 def _residual_jacobian(batches, R, t, r0=None, h: float = 1e-7) -> np.ndarray:
-    """Forward-difference Jacobian of the weighted residuals in the local chart."""
+    """Jacobian of the weighted residuals in the local chart by finite differences.
+
+    Forward differences from ``r0`` when it is given (Gauss-Newton steps), central
+    differences otherwise (the final Jacobian whose null space names free directions).
+    """
     d = t.shape[0]
     n = 6 if d == 3 else 3
-    if r0 is None:
-        r0 = weighted_residuals(batches, R, t)
     cols = []
     for i in range(n):
         e = np.zeros(n)
         e[i] = h
-        cols.append((weighted_residuals(batches, *_increment(R, t, e)) - r0) / h)
+        rp = weighted_residuals(batches, *_increment(R, t, e))
+        if r0 is not None:
+            cols.append((rp - r0) / h)
+        else:
+            cols.append((rp - weighted_residuals(batches, *_increment(R, t, -e))) / (2 * h))
     return np.column_stack(cols)
 
 

@@ -257,7 +257,7 @@ def polyhedron_features(
     order_p = list(np.argsort(area)[::-1])
     # prefer planes whose normals are far from those already chosen
     chosen: list[int] = []
-    pool = order_p[: max(12, len(order_p) // 2)]
+    pool = list(order_p)
     while pool:
         if not chosen:
             nxt = pool[0]
