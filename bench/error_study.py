@@ -62,6 +62,18 @@ def _markdown(summary: dict, meta: dict) -> str:
             f"{r['coverage_margin']:.1%} | "
             f"{r['empty']:.1%} | {er} | {mr} |"
         )
+    errs = sorted({r["error_mm"] for r in summary["cells"]})
+    lines += ["", "Coverage, all objects pooled (bounded trials):", ""]
+    lines.append("| features | " + " | ".join(f"{e:g} mm / {e / 2:g} deg" for e in errs) + " |")
+    lines.append("|---|" + "---|" * len(errs))
+    for fs in FEATURE_SETS:
+        cells = []
+        for e in errs:
+            sel = [r for r in summary["cells"] if r["features"] == fs and r["error_mm"] == e]
+            w = [r["trials"] * (1 - r["unbounded"]) for r in sel]
+            cov = sum(r["coverage"] * wi for r, wi in zip(sel, w, strict=True)) / max(sum(w), 1)
+            cells.append(f"{cov:.1%}")
+        lines.append(f"| {fs} | " + " | ".join(cells) + " |")
     lines += ["", "Error size at which coverage (all objects pooled) first drops below 99.9 %:", ""]
     lines += ["| features | first error below 99.9 % (mm) |", "|---|---|"]
     for fs, err in summary["first_below_99_9_mm"].items():
@@ -142,7 +154,15 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--out", type=Path, default=None, help="output folder (default docs/evaluation)"
     )
+    ap.add_argument("--from-json", type=Path, default=None, help="re-render tables/plots of a run")
     args = ap.parse_args(argv)
+    if args.from_json:
+        doc = json.loads(args.from_json.read_text())
+        out = args.from_json.parent
+        (out / "error_study.md").write_text(_markdown(doc["summary"], doc["meta"]))
+        print(_markdown(doc["summary"], doc["meta"]))
+        print("wrote", out / "error_study.md", " ".join(_plots(doc["summary"], out)))
+        return 0
     levels = ERROR_LEVELS_MM
     if args.quick:
         args.trials, args.tightness_trials, levels = 3, 1, (1.0, 10.0)
