@@ -113,3 +113,112 @@ def test_evaluation_budget_rejects(robot):
     assert SafetyChecker(robot, [beside]).check_motion(qa, qb)
     tight = SafetyChecker(robot, [beside], settings=CertificationSettings(max_evaluations=0))
     assert not tight.check_motion(qa, qb)
+
+
+# ---------------------------------------------------------------------------------------
+# The validator's lazy, cached work order must never change what it accepts.
+
+
+@pytest.fixture(scope="module")
+def demo_checker():
+    """The demo task's checker: arm6, table and shelf, the swept-inflated box."""
+    from safeplan.cli.demo_cmd import demo_task_path
+    from safeplan.planning.task import load_task, prepare_grasp, scene_obstacles
+
+    task = load_task(demo_task_path())
+    grasp = prepare_grasp(task.grasp, "swept")
+    return lambda: SafetyChecker(task.robot, scene_obstacles(task.scene), grasp.attached)
+
+
+def random_edges(checker, rng, n, scale):
+    """Edges from valid states, of random direction and length up to ~``scale`` rad."""
+    robot = checker.robot
+    edges = []
+    while len(edges) < n:
+        qa = rng.uniform(robot.lower, robot.upper)
+        if not checker.is_valid(qa):
+            continue
+        step = rng.normal(size=robot.dof) * rng.uniform(0.05, 1.0) * scale
+        edges.append((qa, np.clip(qa + step, robot.lower, robot.upper)))
+    return edges
+
+
+def test_pair_weights_bound_relative_motion(robot):
+    """Per pair, the two bodies move by <= W[p] . |dq| together, seen from their common frame.
+
+    Distances do not depend on the frame: seen from the deepest joint that moves both
+    bodies (the world for obstacles), only the joints that move one of them count.
+    """
+    checker = SafetyChecker(robot, table_scene(), held_box())
+    v, W = checker.validity, checker.motion.weights
+    nm = len(v.body_names)
+    rng = np.random.default_rng(11)
+
+    def chain(j):
+        out = [j]
+        while j != 0:
+            j = robot.joints[j - 1].parent
+            out.append(j)
+        return out
+
+    def points(q, body, frame_joint):
+        J = robot.joint_placements(q).copy()
+        T = np.linalg.inv(J[frame_joint]) @ J[v.body_joint[body]]
+        return v.body_points[body] @ T[:3, :3].T + T[:3, 3]
+
+    for _ in range(60):
+        q = rng.uniform(robot.lower, robot.upper)
+        q2 = np.clip(q + rng.normal(size=robot.dof) * 0.3, robot.lower, robot.upper)
+        for p in range(v.n_pairs):
+            a, b = int(v.pair_a[p]), int(v.pair_b[p])
+            bodies = [a] if b >= nm else [a, b]
+            common = 0
+            if b < nm:
+                up_b = set(chain(int(v.body_joint[b])))
+                common = next(j for j in chain(int(v.body_joint[a])) if j in up_b)
+            moved = sum(
+                np.linalg.norm(points(q2, i, common) - points(q, i, common), axis=1).max()
+                for i in bodies
+            )
+            bound = W[p] @ np.abs(q2 - q)
+            assert moved <= bound + 1e-12, (v.pair_label(p), moved, bound)
+
+
+@pytest.mark.parametrize("scale", [0.15, 1.0])
+def test_demo_accepted_edges_are_free_on_dense_samples(demo_checker, scale):
+    """Monte Carlo soundness on the real pipeline's geometry, short and long edges."""
+    checker = demo_checker()
+    rng = np.random.default_rng(17)
+    accepted = rejected = 0
+    for qa, qb in random_edges(checker, rng, 80, scale):
+        if not checker.check_motion(qa, qb):
+            rejected += 1
+            continue
+        accepted += 1
+        n = int(np.ceil(np.abs(qb - qa).max() / 0.003)) + 1
+        for t in np.linspace(0.0, 1.0, n):
+            assert checker.is_valid(qa + t * (qb - qa))
+    assert accepted >= 10 and rejected >= 5
+    assert checker.motion.evaluations > 0  # bisection was exercised
+
+
+def test_verdicts_do_not_depend_on_the_cache_or_direction(demo_checker):
+    edges = random_edges(demo_checker(), np.random.default_rng(23), 60, 0.8)
+    fresh = [demo_checker().check_motion(a, b) for a, b in edges]
+    warm = demo_checker()
+    first = [warm.check_motion(a, b) for a, b in edges]
+    again = [warm.check_motion(b, a) for a, b in edges]
+    assert fresh == first == again
+    assert 0 < sum(fresh) < len(fresh)
+
+
+def test_a_colliding_end_is_rejected_after_it_was_seen_free_elsewhere(robot):
+    """The end cache is keyed by the configuration: a colliding end is never reused as free."""
+    checker = SafetyChecker(robot, table_scene())
+    q_free = np.zeros(6)
+    q_near = np.array([0.3, 0.2, 0.2, 0.0, 0.2, 0.0])
+    q_hit = np.array([0.0, 1.2, 0.9, 0.0, 0.0, 0.0])
+    assert checker.check_motion(q_free, q_near)
+    assert not checker.check_motion(q_near, q_hit)
+    assert not checker.check_motion(q_hit, q_free)
+    assert checker.check_motion(q_near, q_free)

@@ -32,6 +32,15 @@ __all__ = [
 ]
 
 
+# A request is a read-only input to FCL: one instance serves every query.
+_COLLISION_REQUEST = fcl.CollisionRequest()
+_DISTANCE_REQUEST = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
+# python-fcl copies the witness points and geometry wrappers into the result object
+# only when the new distance beats ``result.min_distance``: at -inf it never does, so
+# one shared, never-mutated result skips that work (a third of the call's cost).
+_NO_WITNESS_RESULT = fcl.DistanceResult(-np.inf)
+
+
 def box(size) -> fcl.CollisionGeometry:
     """FCL box with full side lengths ``size`` (3,), centred on its frame."""
     sx, sy, sz = (float(v) for v in size)
@@ -116,7 +125,7 @@ def cone(radius: float, length: float) -> fcl.CollisionGeometry:
 
 def collide(a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
     """Whether ``a`` and ``b`` intersect (touching counts as intersecting)."""
-    return fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0
+    return fcl.collide(a, b, _COLLISION_REQUEST, fcl.CollisionResult()) > 0
 
 
 def point_distances(geometry: fcl.CollisionGeometry, points) -> np.ndarray:
@@ -133,10 +142,6 @@ def point_distances(geometry: fcl.CollisionGeometry, points) -> np.ndarray:
         probe.setTranslation(p)
         out[i] = fcl.distance(target, probe, req, fcl.DistanceResult())
     return np.maximum(out, 0.0)
-
-
-# A request is a read-only input to FCL: one instance serves every query.
-_DISTANCE_REQUEST = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
 
 
 def is_geometry(value) -> bool:
@@ -186,4 +191,4 @@ def signed_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> float:
     distance to curved shapes (spheres, cylinders) by up to ~1.5 % (measured), so
     callers that need a bound should use polytopes.
     """
-    return fcl.distance(a, b, _DISTANCE_REQUEST, fcl.DistanceResult())
+    return fcl.distance(a, b, _DISTANCE_REQUEST, _NO_WITNESS_RESULT)

@@ -11,18 +11,33 @@ joint ``j``'s axis of any point of ``b`` (1 for a prismatic joint), summed over
 both bodies for the joints that move one relative to the other. The radii are
 configuration-independent bounds built from the chain's link offsets and the
 bodies' polytope vertices (held object included). Since that displacement grows
-linearly in ``t``, a pair with distances ``d_a`` at ``qa`` and ``d_b`` at ``qb``
-is free along the whole segment when
+linearly in ``t``, a pair with lower bounds ``d_a`` at ``qa`` and ``d_b`` at ``qb``
+on its distance is free along the whole segment when
 
     d_a + d_b > M_bc.
 
-Pairs not certified this way are bisected: the midpoint's distances are computed
-and each half is tested with half the bound, until every pair of every piece is
-certified (accept) or a distance is <= 0 or the bound falls below
-``min_motion_m`` with the pair still uncertified (reject). The test is
-conservative: nothing is ever accepted on a sample alone. Cheap lower bounds
-from the broadphase (bounding spheres and boxes) stand in for exact distances
-at the segment's ends, so most pairs never reach FCL.
+A lower bound is the FCL distance minus a slack, or, before FCL has been asked,
+the distance between the pair's bounding volumes (broadphase). Pairs not
+certified are bisected: each half is tested with half the bound, until every
+pair of every piece is certified (accept), a distance at a sample is <= 0, or
+the bound falls below ``min_motion_m`` with the pair still open even on exact
+distances (reject). Nothing is ever accepted on a sample alone.
+
+The order of the work is what makes it cheap; it never lets a colliding segment
+pass (only the evaluation budget and the ``min_motion_m`` cut-off, in near contact,
+could tell two orders apart). Every edge is checked from its lexicographically
+smaller end, so both directions get the same verdict. The work order:
+
+- the ends are tested for collision first (FCL only where bounding volumes
+  overlap), and their states and every FCL distance known there are cached:
+  planners test many edges from the same tree node;
+- while many pairs are open, an interval is split before FCL is asked about
+  them: the halves' bounds are halved, so the broadphase alone certifies most
+  pairs, and each new midpoint is tested for collision at once (breadth first:
+  most edges that collide do so within the first three levels);
+- once at most :data:`_FEW_PAIRS` pairs are open, their exact distances at the
+  interval's ends are computed and the interval is bisected on those pairs
+  alone, in plain Python floats, with FK and FCL on their bodies only.
 """
 
 from __future__ import annotations
@@ -36,25 +51,49 @@ from safeplan.planning.validity import BodyState, ValidityChecker
 
 __all__ = ["CertificationSettings", "MotionCertifier", "reach_radii"]
 
+#: Open pairs at or below which an interval asks FCL for their exact distances at its
+#: ends and is bisected on those pairs alone (above it, a split and the broadphase are
+#: cheaper than that many FCL calls; below it, numpy's per-call overhead dominates).
+_FEW_PAIRS = 8
+
 
 @dataclass(frozen=True)
 class CertificationSettings:
     """Knobs of the certified motion validator.
 
     Attributes:
-        distance_slack_m: subtracted from every FCL distance before it is trusted
+        distance_slack_m: subtracted from every distance bound before it is trusted
             (FCL is exact to ~1e-14 m between polytopes; this absorbs rounding in the poses).
         min_motion_m: a sub-segment whose motion bound for a pair is below this while
             the pair is still uncertified is rejected (the bodies nearly touch there).
         max_evaluations: configurations evaluated for one edge before giving up (reject).
-        cache_size: configurations whose body poses and lower bounds are kept for reuse
-            (planners test many edges from the same tree node).
+        cache_size: configurations whose body poses and distance bounds are kept for
+            reuse (planners test many edges from the same tree node).
     """
 
     distance_slack_m: float = 1e-9
     min_motion_m: float = 1e-6
     max_evaluations: int = 20_000
     cache_size: int = 256
+
+
+class _Node:
+    """A configuration under certification: its state and the distance bounds known there.
+
+    ``bound[p]`` is the best known lower bound on pair ``p``'s distance, slack removed:
+    from the bounding volumes until FCL has been asked (``exact[p]``), then from FCL.
+    A bound <= 0 from the bounding volumes says nothing (they overlap): such pairs are
+    made exact before any test uses them. ``free`` is the collision verdict at an edge's
+    end (None for midpoints, which are tested only on the pairs still open there).
+    """
+
+    __slots__ = ("bound", "exact", "free", "state")
+
+    def __init__(self, state: BodyState, slack: float) -> None:
+        self.state = state
+        self.bound = state.lower_bounds - slack
+        self.exact = np.zeros(self.bound.shape, dtype=bool)
+        self.free: bool | None = None
 
 
 class MotionCertifier:
@@ -87,7 +126,8 @@ class MotionCertifier:
             W[mov] = radii[aa] * (anc[aa] & ~anc[bb]) + radii[bb] * (anc[bb] & ~anc[aa])
         self.weights = W
         self.weights.flags.writeable = False
-        self._cache: OrderedDict[bytes, BodyState] = OrderedDict()
+        self._all_pairs = np.arange(validity.n_pairs)
+        self._cache: OrderedDict[bytes, _Node] = OrderedDict()
         self.motion_checks = 0
         self.evaluations = 0
 
@@ -99,65 +139,120 @@ class MotionCertifier:
             qb: (dof,) end of the segment, trusted (in limits).
         """
         self.motion_checks += 1
-        s = self.settings
-        slack = s.distance_slack_m
+        if qb.tolist() < qa.tolist():
+            qa, qb = qb, qa  # the same work, so the same verdict, in both directions
+        na, nb = self._endpoint(qa), self._endpoint(qb)
+        if not (na.free and nb.free):
+            return False
         M = self.weights @ np.abs(qb - qa)
-        sa, sb = self._state(qa), self._state(qb)
-        need = np.flatnonzero(sa.lower_bounds + sb.lower_bounds <= M)
-        if need.size == 0:
+        idx = np.flatnonzero(na.bound + nb.bound <= M)
+        if idx.size == 0:
             return True
-        val = self.validity
-        da = np.asarray(val.distances(sa, need.tolist())) - slack
-        if da.min() <= 0.0:
-            return False
-        db = np.asarray(val.distances(sb, need.tolist())) - slack
-        if db.min() <= 0.0:
-            return False
-        keep = da + db <= M[need]
-        if not keep.any():
-            return True
-        # Breadth-first bisection: midpoints first, as collisions are found fastest there.
-        todo = deque([(qa, qb, 1.0, need[keep], da[keep], db[keep])])
+        s = self.settings
+        min_motion = s.min_motion_m
         budget = s.max_evaluations
+        # Breadth first over intervals (n0, n1, fraction of the edge, open pairs).
+        todo = deque([(na, nb, 1.0, idx)])
+        few: deque[tuple[list[int], np.ndarray, np.ndarray, list, list, list]] = deque()
         while todo:
-            q0, q1, frac, idx, d0, d1 = todo.popleft()
+            n0, n1, frac, idx = todo.popleft()
+            Mf = M[idx] * frac
+            keep = n0.bound[idx] + n1.bound[idx] <= Mf
+            if not keep.all():
+                idx, Mf = idx[keep], Mf[keep]
+                if idx.size == 0:
+                    continue
+            if idx.size <= _FEW_PAIRS or Mf.min() * 0.5 < min_motion:
+                self._exact(n0, idx)
+                self._exact(n1, idx)
+                keep = n0.bound[idx] + n1.bound[idx] <= Mf
+                idx, Mf = idx[keep], Mf[keep]
+                if idx.size == 0:
+                    continue
+                if Mf.min() * 0.5 < min_motion:
+                    return False
+                if idx.size <= _FEW_PAIRS:
+                    d0, d1 = n0.bound[idx].tolist(), n1.bound[idx].tolist()
+                    few.append((idx.tolist(), n0.state.q, n1.state.q, d0, d1, Mf.tolist()))
+                    continue
+            budget -= 1
+            if budget < 0:
+                return False
+            self.evaluations += 1
+            nm = _Node(self.validity.state(0.5 * (n0.state.q + n1.state.q)), s.distance_slack_m)
+            if not self._free(nm, idx):
+                return False
             half = 0.5 * frac
-            Mh = M[idx] * half
-            if Mh.min() < s.min_motion_m:
+            todo.append((n0, nm, half, idx))
+            todo.append((nm, n1, half, idx))
+        return not few or self._bisect_few(few, budget)
+
+    def _bisect_few(self, few: deque, budget: int) -> bool:
+        """Breadth-first bisection of intervals with a few open pairs and exact end bounds.
+
+        Items are ``(pairs, q0, q1, d0, d1, m)``: pair indices, the interval's ends, the
+        pairs' distance bounds there and their motion bounds over the interval.
+        """
+        pair_distances = self.validity.pair_distances
+        slack, min_motion = self.settings.distance_slack_m, self.settings.min_motion_m
+        while few:
+            pairs, q0, q1, d0, d1, m = few.popleft()
+            live = [i for i, (x, y, z) in enumerate(zip(d0, d1, m, strict=True)) if x + y <= z]
+            if not live:
+                continue
+            if len(live) < len(pairs):
+                pairs = [pairs[i] for i in live]
+                d0, d1, m = [d0[i] for i in live], [d1[i] for i in live], [m[i] for i in live]
+            m = [0.5 * z for z in m]
+            if min(m) < min_motion:
                 return False
             budget -= 1
             if budget < 0:
                 return False
-            qm = 0.5 * (q0 + q1)
             self.evaluations += 1
-            sm = val.state(qm)
-            # The broadphase bound alone may certify both halves; FCL only for the rest.
-            dm = sm.lower_bounds[idx]
-            exact = np.flatnonzero((d0 + dm <= Mh) | (dm + d1 <= Mh))
-            if exact.size:
-                dm[exact] = np.asarray(val.distances(sm, idx[exact].tolist())) - slack
-                if dm[exact].min() <= 0.0:
-                    return False
-            left = d0 + dm <= Mh
-            right = dm + d1 <= Mh
-            if left.any():
-                todo.append((q0, qm, half, idx[left], d0[left], dm[left]))
-            if right.any():
-                todo.append((qm, q1, half, idx[right], dm[right], d1[right]))
+            qm = 0.5 * (q0 + q1)
+            dm = pair_distances(pairs, qm, slack)
+            if dm is None:
+                return False
+            dm = [x - slack for x in dm]
+            few.append((pairs, q0, qm, d0, dm, m))
+            few.append((pairs, qm, q1, dm, d1, m))
         return True
 
-    def _state(self, q: np.ndarray) -> BodyState:
+    def _exact(self, node: _Node, idx: np.ndarray) -> None:
+        """FCL distances at ``node`` for the pairs of ``idx`` not asked yet."""
+        todo = idx[~node.exact[idx]]
+        if todo.size:
+            self.validity.distances_into(node.state, todo.tolist(), node.bound)
+            node.bound[todo] -= self.settings.distance_slack_m
+            node.exact[todo] = True
+
+    def _free(self, node: _Node, idx: np.ndarray) -> bool:
+        """False when a pair of ``idx`` collides at ``node`` (FCL where volumes overlap)."""
+        sel = idx[node.bound[idx] <= 0.0]
+        sel = sel[~node.exact[sel]]
+        if sel.size == 0:
+            return True
+        slack = self.settings.distance_slack_m
+        if not self.validity.distances_into(node.state, sel.tolist(), node.bound, slack):
+            return False
+        node.bound[sel] -= slack
+        node.exact[sel] = True
+        return True
+
+    def _endpoint(self, q: np.ndarray) -> _Node:
         key = q.tobytes()
         cache = self._cache
-        st = cache.get(key)
-        if st is not None:
+        node = cache.get(key)
+        if node is not None:
             cache.move_to_end(key)
-            return st
-        st = self.validity.state(q)
-        cache[key] = st
+            return node
+        node = _Node(self.validity.state(q), self.settings.distance_slack_m)
+        node.free = self._free(node, self._all_pairs)
+        cache[key] = node
         if len(cache) > self.settings.cache_size:
             cache.popitem(last=False)
-        return st
+        return node
 
 
 def reach_radii(robot, body_joint: np.ndarray, body_points, body_pad: np.ndarray) -> np.ndarray:

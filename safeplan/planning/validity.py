@@ -14,7 +14,8 @@ pieces of the attached object, and the scene's obstacles. The checked pairs:
 A check runs Pinocchio FK, places bounding spheres (moving bodies) and oriented
 boxes (obstacles) in one vectorised numpy pass (the broadphase), and calls FCL
 only on pairs whose bounding volumes overlap. The same lower bounds and exact
-FCL distances feed the certified motion validator (:mod:`.motion`).
+FCL distances feed the certified motion validator (:mod:`.motion`), which also
+asks for a few pairs at a time without the broadphase (:meth:`ValidityChecker.pair_distances`).
 """
 
 from __future__ import annotations
@@ -206,6 +207,7 @@ class ValidityChecker:
         self._nm, self._ns = nm, ns
         self._pa_list = self.pair_a.tolist()
         self._pb_list = self.pair_b.tolist()
+        self._bj_list = self.body_joint.tolist()
         self._stamp = [0] * nm
         self._generation = 0
         self.state_checks = 0
@@ -247,6 +249,36 @@ class ValidityChecker:
         T, lb = self._place_bounds(q)
         return BodyState(q, T, lb)
 
+    def pair_distances(
+        self, pairs: Sequence[int], q: np.ndarray, stop_at: float = -np.inf
+    ) -> list[float] | None:
+        """Signed distances (m) of a few pairs at ``q``: FK, their bodies, FCL on them alone.
+
+        None as soon as one distance is ``<= stop_at`` (a collision test needs no more).
+        """
+        J = self.robot.joint_placements(q)
+        self._generation += 1
+        gen, stamp = self._generation, self._stamp
+        objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
+        bj, T_jb = self._bj_list, self._T_jb
+        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        out = []
+        for p in pairs:
+            a, b = pa[p], pb[p]
+            if stamp[a] != gen:
+                T = J[bj[a]] @ T_jb[a]
+                set_pose(objs[a], T[:3, :3], T[:3, 3])
+                stamp[a] = gen
+            if b < nm and stamp[b] != gen:
+                T = J[bj[b]] @ T_jb[b]
+                set_pose(objs[b], T[:3, :3], T[:3, 3])
+                stamp[b] = gen
+            d = dist(objs[a], objs[b])
+            if d <= stop_at:
+                return None
+            out.append(d)
+        return out
+
     def distances(self, state: BodyState, pairs: Sequence[int]) -> list[float]:
         """Exact signed distances (m) of the given pairs at ``state`` (negative: overlap)."""
         self._generation += 1
@@ -261,6 +293,33 @@ class ValidityChecker:
                 self._place(b, T)
             out.append(dist(objs[a], objs[b]))
         return out
+
+    def distances_into(
+        self, state: BodyState, pairs: Sequence[int], out: np.ndarray, stop_at: float = -np.inf
+    ) -> bool:
+        """Write the signed distances of ``pairs`` at ``state`` into ``out[pairs]``.
+
+        Stops at the first distance ``<= stop_at`` (a collision test needs no more) and
+        returns False there; True when every pair was computed.
+        """
+        self._generation += 1
+        gen, stamp = self._generation, self._stamp
+        T = state.T_world_body
+        objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
+        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        for p in pairs:
+            a, b = pa[p], pb[p]
+            if stamp[a] != gen:
+                set_pose(objs[a], T[a, :3, :3], T[a, :3, 3])
+                stamp[a] = gen
+            if b < nm and stamp[b] != gen:
+                set_pose(objs[b], T[b, :3, :3], T[b, :3, 3])
+                stamp[b] = gen
+            d = dist(objs[a], objs[b])
+            out[p] = d
+            if d <= stop_at:
+                return False
+        return True
 
     def clearance(self, q: np.ndarray) -> tuple[float, int]:
         """Smallest signed distance over all checked pairs at ``q``, and that pair's index.
