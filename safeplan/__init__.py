@@ -22,13 +22,56 @@ from safeplan.errors import (
 
 __version__ = "0.1.0"
 
+#: public entry points, imported on first use (keeps ``import safeplan`` light)
+_LAZY = {
+    "compute_pose_bounds": "safeplan.pose.estimate",
+    "PoseBounds": "safeplan.pose.estimate",
+    "PosePolytope": "safeplan.pose.polytope",
+    "Feature": "safeplan.pose.features",
+    "Pose": "safeplan.pose.charts",
+    "load_scenario": "safeplan.io.scenario",
+    "MarginModel": "safeplan.margins.margin",
+    "inflate": "safeplan.margins.inflate",
+    "load_scene": "safeplan.collision.scene",
+    "check_clearance": "safeplan.collision.clearance",
+    "SafetyChecker": "safeplan.planning.hook",
+    "plan": "safeplan.planning.planner",
+    "load_task": "safeplan.planning.task",
+    "run_task": "safeplan.planning.task",
+}
+
 __all__ = [
+    "Feature",
     "InconsistentDataError",
     "InvalidInputError",
+    "MarginModel",
     "MissingExtraError",
     "PlanningError",
+    "Pose",
+    "PoseBounds",
+    "PosePolytope",
     "SafeplanError",
+    "SafetyChecker",
     "SingularChartError",
     "UnboundedError",
     "__version__",
+    "check_clearance",
+    "compute_pose_bounds",
+    "inflate",
+    "load_scenario",
+    "load_scene",
+    "load_task",
+    "plan",
+    "run_task",
 ]
+
+
+def __getattr__(name: str):
+    """Import a public entry point's module on first use."""
+    try:
+        module = _LAZY[name]
+    except KeyError:
+        raise AttributeError(f"module 'safeplan' has no attribute {name!r}") from None
+    import importlib
+
+    return getattr(importlib.import_module(module), name)

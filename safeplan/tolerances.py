@@ -28,6 +28,7 @@ class Tolerances:
         nominal_iters: iteration cap of the nonlinear least-squares refinement.
         vertex_round: decimals kept when deduplicating polytope vertices.
         max_vertex_rows: above this many rows, vertices are not enumerated (LPs instead).
+        rotation: deviation of ``R^T R`` from identity accepted in a given rotation matrix.
     """
 
     zero: float = 1e-12
@@ -43,6 +44,7 @@ class Tolerances:
     nominal_iters: int = 30
     vertex_round: int = 10
     max_vertex_rows: int = 20000
+    rotation: float = 1e-6
 
 
 TOL = Tolerances()

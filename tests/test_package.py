@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-MODULES = ["safeplan", "safeplan.pose", "safeplan.errors"]
+MODULES = ["safeplan", "safeplan.pose", "safeplan.errors", "safeplan.planning"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -43,7 +43,6 @@ __all__ = [
 POLYGON_SIDES = 24
 
 #: Slack accepted when checking that a 3x3 block is a rotation (orthonormal, det +1).
-ROTATION_ATOL = 1e-6
 
 #: Points of the circumscribed polytope that replaces a sphere (Fibonacci
 #: lattice): its vertices lie at most 3.9 % outside the sphere.
@@ -293,7 +292,7 @@ def _transform(T: ArrayLike, where: str) -> np.ndarray:
             f"expected a finite 4x4 transform, got shape {T.shape}", where=where
         )
     R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=ROTATION_ATOL) or np.linalg.det(R) < 0:
+    if not np.allclose(R.T @ R, np.eye(3), atol=TOL.rotation) or np.linalg.det(R) < 0:
         raise InvalidInputError("the rotation part is not a proper rotation", where=where)
     if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
         raise InvalidInputError("the last row must be [0, 0, 0, 1]", where=where)
