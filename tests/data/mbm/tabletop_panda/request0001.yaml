@@ -1,0 +1,17 @@
+# Synthetic MoveIt MotionPlanRequest for the safeplan tests (MotionBenchMaker layout).
+start_state:
+  joint_state:
+    name: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7, panda_finger_joint1, panda_finger_joint2]
+    position: [0, -0.785, 0, -2.356, 0, 1.571, 0.785, 0.04, 0.04]
+goal_constraints:
+  - joint_constraints:
+      - {joint_name: panda_joint1, position: 0.9}
+      - {joint_name: panda_joint2, position: 0.3}
+      - {joint_name: panda_joint3, position: 0.0}
+      - {joint_name: panda_joint4, position: -2.0}
+      - {joint_name: panda_joint5, position: 0.0}
+      - {joint_name: panda_joint6, position: 2.3}
+      - {joint_name: panda_joint7, position: 0.785}
+group_name: panda_arm
+planner_id: RRTConnect
+allowed_planning_time: 10
