@@ -199,9 +199,11 @@ def plan(
     certificate = checker.certify_path(simplified if simplify else path)
     if simplify and certificate.valid:
         path = simplified
-    elif simplify:
-        # The raw path's edges were certified while planning; fall back to it.
+    elif simplify and edge_checking == "certified":
+        # the raw path's edges were certified while planning: fall back to it
         certificate = checker.certify_path(path)
+    elif simplify:
+        path = simplified  # discrete edges: report the shortcut path and its verdict
     t_cert = time.perf_counter() - t1
     _, d = checker.clearance_profile(path, clearance_step_rad)
     status = PlanStatus.EXACT if outcome.status == "exact" else PlanStatus.APPROXIMATE
