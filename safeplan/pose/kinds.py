@@ -58,12 +58,17 @@ def _rotvec_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     s = np.linalg.norm(axis, axis=-1)
     c = np.sum(a * b, -1)
     ang = np.arctan2(s, c)
-    return np.where((s < 1e-300)[:, None], 0.0, axis * (ang / np.maximum(s, 1e-300))[:, None])
+    return np.where((s < 1e-300)[..., None], 0.0, axis * (ang / np.maximum(s, 1e-300))[..., None])
+
+
+def _rt(R: np.ndarray) -> np.ndarray:
+    """Transposes of one (d, d) or a stack (..., d, d) of rotation matrices."""
+    return np.swapaxes(R, -1, -2)
 
 
 def _polar(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Polar angles (alpha from +z, beta azimuth) of unit vectors (k, 3)."""
-    return np.arccos(np.clip(n[:, 2], -1.0, 1.0)), np.arctan2(n[:, 1], n[:, 0])
+    return np.arccos(np.clip(n[..., 2], -1.0, 1.0)), np.arctan2(n[..., 1], n[..., 0])
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -97,6 +102,8 @@ class KindModel:
     sense: tuple[str, ...] = ()
     symmetry: tuple[str, ...] = ()
     bounds: tuple[tuple[str, int], ...] = ()  # (bound field, how many sense variables)
+    #: True when ``motion`` does not depend on the reference pose (axes from the datum)
+    fixed_motion: bool = False
 
     @property
     def n_vars(self) -> int:
@@ -108,7 +115,11 @@ class KindModel:
         raise NotImplementedError
 
     def residual(self, data: dict, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """(k, m) sense-variable values that pose ``(R, t)`` (one pose) requires."""
+        """Sense-variable values that pose ``(R, t)`` requires of each datum.
+
+        ``R`` (d, d) and ``t`` (d,) give (k, m); stacks ``R`` (..., d, d) and
+        ``t`` (..., d) give (..., k, m), one row block per pose.
+        """
         raise NotImplementedError
 
     def seed(self, data: dict, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -117,10 +128,13 @@ class KindModel:
 
     # ------------------------------------------------------------------ shared
     def apply(
-        self, data: dict, R_y: np.ndarray, t_y: np.ndarray, z: np.ndarray
+        self, data: dict, R_y: np.ndarray, t_y: np.ndarray, z: np.ndarray, mo: Motion | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The pose function ``f``: poses (k, ...) after variables ``z`` (k, n) from ``y``."""
-        mo = self.motion(data, R_y, t_y)
+        """The pose function ``f``: poses (k, ...) after variables ``z`` (k, n) from ``y``.
+
+        ``mo`` is ``motion(data, R_y, t_y)`` when the caller already has it.
+        """
+        mo = mo if mo is not None else self.motion(data, R_y, t_y)
         m = len(self.sense)
         p = data["p"]
         rot = np.einsum("kn,knr->kr", z, mo.omega)
@@ -137,9 +151,11 @@ class KindModel:
             t = p + np.einsum("kij,kj->ki", Q, t_y - p + trans_sym) + trans_sense
         return R, t
 
-    def twists(self, data: dict, R_y: np.ndarray, t_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def twists(
+        self, data: dict, R_y: np.ndarray, t_y: np.ndarray, mo: Motion | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """World twists of every variable: origin velocities (k, n, d), rotations (k, n, r)."""
-        mo = self.motion(data, R_y, t_y)
+        mo = mo if mo is not None else self.motion(data, R_y, t_y)
         lever = (t_y - data["p"])[:, None, :]
         if self.space == "se3":
             v = mo.tau + cross3(mo.omega, lever)
@@ -180,6 +196,7 @@ class FacePointNormal(KindModel):
     sense = ("offset", "tilt1", "tilt2")
     symmetry = ("slide1", "slide2", "spin")
     bounds = (("offset", 1), ("tilt", 2))
+    fixed_motion = True
 
     def __init__(self, polar: bool = False) -> None:
         self.polar = polar
@@ -205,8 +222,9 @@ class FacePointNormal(KindModel):
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
         n, p = data["n"], data["p"]
-        n_pred = data["m"] @ R.T
+        n_pred = data["m"] @ _rt(R)
         if self.polar:
             a0, b0 = _polar(n)
             a1, b1 = _polar(n_pred)
@@ -215,7 +233,7 @@ class FacePointNormal(KindModel):
             a = _rotvec_between(n, n_pred)
             tilts = np.stack([np.sum(a * data["e1"], -1), np.sum(a * data["e2"], -1)], -1)
         offset = (data["d"] - np.sum(n_pred * (p - t), -1)) / np.sum(n_pred * n, -1)
-        return np.column_stack([offset, tilts])
+        return np.concatenate([offset[..., None], tilts], -1)
 
     def seed(self, data, R, t):
         n, p = data["n"], data["p"]
@@ -243,8 +261,9 @@ class FacePoint(KindModel):
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
-        n_pred = data["m"] @ R.T
-        return (data["d"] - np.sum(n_pred * (data["p"] - t), -1))[:, None]
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
+        n_pred = data["m"] @ _rt(R)
+        return (data["d"] - np.sum(n_pred * (data["p"] - t), -1))[..., None]
 
     def seed(self, data, R, t):
         n_pred = data["m"] @ R.T
@@ -264,6 +283,7 @@ class EdgePointDirection(KindModel):
     sense = ("offset1", "offset2", "tilt1", "tilt2")
     symmetry = ("slide", "spin")
     bounds = (("position", 2), ("tilt", 2))
+    fixed_motion = True
 
     def motion(self, data, R_y, t_y):
         n = data["n"]
@@ -275,20 +295,22 @@ class EdgePointDirection(KindModel):
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
         n, p = data["n"], data["p"]
-        n_pred = data["m"] @ R.T
-        base = t + data["u"] @ R.T
+        n_pred = data["m"] @ _rt(R)
+        base = t + data["u"] @ _rt(R)
         lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
-        q = base + lam[:, None] * n_pred
+        q = base + lam[..., None] * n_pred
         e1, e2 = data["e1"], data["e2"]
         a = _rotvec_between(n, n_pred)
-        return np.column_stack(
+        return np.stack(
             [
                 np.sum(e1 * (q - p), -1),
                 np.sum(e2 * (q - p), -1),
                 np.sum(a * e1, -1),
                 np.sum(a * e2, -1),
-            ]
+            ],
+            -1,
         )
 
     def seed(self, data, R, t):
@@ -317,12 +339,13 @@ class EdgePoint(KindModel):
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
         p = data["p"]
-        n_pred = data["m"] @ R.T
-        base = t + data["u"] @ R.T
-        foot = base + np.sum((p - base) * n_pred, -1)[:, None] * n_pred
+        n_pred = data["m"] @ _rt(R)
+        base = t + data["u"] @ _rt(R)
+        foot = base + np.sum((p - base) * n_pred, -1)[..., None] * n_pred
         e1, e2 = tilt_axes(n_pred)
-        return np.column_stack([np.sum(e1 * (foot - p), -1), np.sum(e2 * (foot - p), -1)])
+        return np.stack([np.sum(e1 * (foot - p), -1), np.sum(e2 * (foot - p), -1)], -1)
 
     def seed(self, data, R, t):
         n_pred = data["m"] @ R.T
@@ -339,6 +362,7 @@ class Vertex(KindModel):
     sense = ("x", "y", "z")
     symmetry = ("rot_x", "rot_y", "rot_z")
     bounds = (("position", 3),)
+    fixed_motion = True
 
     def motion(self, data, R_y, t_y):
         k = data["p"].shape[0]
@@ -348,7 +372,8 @@ class Vertex(KindModel):
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
-        return t + data["u"] @ R.T - data["p"]
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
+        return t + data["u"] @ _rt(R) - data["p"]
 
     def seed(self, data, R, t):
         k = data["p"].shape[0]
@@ -372,6 +397,7 @@ class Vertex2(KindModel):
     sense = ("x", "y")
     symmetry = ("rot",)
     bounds = (("position", 2),)
+    fixed_motion = True
 
     def motion(self, data, R_y, t_y):
         k = data["p"].shape[0]
@@ -381,7 +407,8 @@ class Vertex2(KindModel):
         )
 
     def residual(self, data, R, t):
-        return t + data["u"] @ R.T - data["p"]
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
+        return t + data["u"] @ _rt(R) - data["p"]
 
     def seed(self, data, R, t):
         k = data["p"].shape[0]
@@ -396,6 +423,7 @@ class Edge2PointDirection(KindModel):
     sense = ("offset", "tilt")
     symmetry = ("slide",)
     bounds = (("position", 1), ("tilt", 1))
+    fixed_motion = True
 
     def motion(self, data, R_y, t_y):
         n = data["n"]
@@ -404,13 +432,14 @@ class Edge2PointDirection(KindModel):
         return Motion(_stack_axes(k, zero, one, zero), _stack_axes(k, _perp(n), z2, n))
 
     def residual(self, data, R, t):
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
         n, p = data["n"], data["p"]
-        n_pred = data["m"] @ R.T
-        base = t + data["u"] @ R.T
+        n_pred = data["m"] @ _rt(R)
+        base = t + data["u"] @ _rt(R)
         lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
-        q = base + lam[:, None] * n_pred
+        q = base + lam[..., None] * n_pred
         tilt = np.arctan2(_cross2(n, n_pred), np.sum(n * n_pred, -1))
-        return np.column_stack([np.sum(_perp(n) * (q - p), -1), tilt])
+        return np.stack([np.sum(_perp(n) * (q - p), -1), tilt], -1)
 
     def seed(self, data, R, t):
         n, p = data["n"], data["p"]
@@ -438,11 +467,12 @@ class Edge2Point(KindModel):
         return Motion(_stack_axes(k, zero, zero, one), _stack_axes(k, _perp(n), n, z2))
 
     def residual(self, data, R, t):
+        t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
         p = data["p"]
-        n_pred = data["m"] @ R.T
-        base = t + data["u"] @ R.T
-        foot = base + np.sum((p - base) * n_pred, -1)[:, None] * n_pred
-        return np.sum(_perp(n_pred) * (foot - p), -1)[:, None]
+        n_pred = data["m"] @ _rt(R)
+        base = t + data["u"] @ _rt(R)
+        foot = base + np.sum((p - base) * n_pred, -1)[..., None] * n_pred
+        return np.sum(_perp(n_pred) * (foot - p), -1)[..., None]
 
     def seed(self, data, R, t):
         n_pred = data["m"] @ R.T

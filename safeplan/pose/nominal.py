@@ -51,8 +51,15 @@ class NominalResult:
 
 
 def weighted_residuals(batches: Sequence[FeatureBatch], R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Stacked residuals ``g_ij(R, t) / eps_ij`` of all features, batch by batch."""
-    return np.concatenate([(b.model.residual(b.data, R, t) / b.eps).reshape(-1) for b in batches])
+    """Stacked residuals ``g_ij(R, t) / eps_ij`` of all features, batch by batch.
+
+    One pose (``R`` (d, d), ``t`` (d,)) gives (M,); a stack of poses (P, d, d), (P, d)
+    gives (P, M).
+    """
+    lead = np.shape(t)[:-1]
+    return np.concatenate(
+        [(b.model.residual(b.data, R, t) / b.eps).reshape(*lead, -1) for b in batches], axis=-1
+    )
 
 
 def _vector_pairs(batches: Sequence[FeatureBatch]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -205,19 +212,20 @@ def _residual_jacobian(batches, R, t, r0=None, h: float = 1e-7) -> np.ndarray:
 
     Forward differences from ``r0`` when it is given (Gauss-Newton steps), central
     differences otherwise (the final Jacobian whose null space names free directions).
+    All perturbed poses are evaluated in one vectorised call.
     """
     d = t.shape[0]
     n = 6 if d == 3 else 3
-    cols = []
-    for i in range(n):
-        e = np.zeros(n)
-        e[i] = h
-        rp = weighted_residuals(batches, *_increment(R, t, e))
-        if r0 is not None:
-            cols.append((rp - r0) / h)
-        else:
-            cols.append((rp - weighted_residuals(batches, *_increment(R, t, -e))) / (2 * h))
-    return np.column_stack(cols)
+    steps = [h * e for e in np.eye(n)]
+    if r0 is None:
+        steps += [-h * e for e in np.eye(n)]
+    poses = [_increment(R, t, x) for x in steps]
+    r = weighted_residuals(
+        batches, np.array([q[0] for q in poses]), np.array([q[1] for q in poses])
+    )
+    if r0 is not None:
+        return ((r - r0) / h).T
+    return ((r[:n] - r[n:]) / (2 * h)).T
 
 
 def _free_directions(Jr: np.ndarray, length_scale: float, n: int) -> np.ndarray:

@@ -46,9 +46,12 @@ def project_nominal(
     w[list(local.angular_axes)] = length_scale
     x_nom = local.x_nominal
     it = 0
+    mo = None
     while it < TOL.projection_iters:
         it += 1
-        v, omega = model.twists(batch.data, R_y, t_y)
+        if mo is None or not model.fixed_motion:
+            mo = model.motion(batch.data, R_y, t_y)
+        v, omega = model.twists(batch.data, R_y, t_y, mo)
         x_y = local.coords(R_y, t_y)  # (k, n)
         w_y = x_y[:, 3:] if local.name == "local" else None
         # df/dpsi in the chart: the symmetry columns only
@@ -63,7 +66,7 @@ def project_nominal(
         step = np.linalg.solve(G, np.einsum("kns,kn->ks", WJ, Wd)[..., None])[..., 0]
         z = np.zeros((batch.k, nvar))
         z[:, m:] = step
-        R_y, t_y = model.apply(batch.data, R_y, t_y, z)
+        R_y, t_y = model.apply(batch.data, R_y, t_y, z, mo)
         moved = np.linalg.norm(np.einsum("kns,ks->kn", WJ, step), axis=1)
         if np.all(moved <= TOL.projection * length_scale):
             break
