@@ -7,11 +7,12 @@ import copy
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from safeplan.errors import InvalidInputError
 from safeplan.pose.features import Feature
+from tests.fuzz_support import FUZZ, junk_strategies, mutate
 
 NAN = float("nan")
 INF = float("inf")
@@ -593,71 +594,14 @@ FIELD_NAMES = [
     "axes",
 ]
 
-junk_scalars = st.one_of(
-    st.none(),
-    st.booleans(),
-    st.integers(min_value=-(2**70), max_value=2**70),
-    st.sampled_from([0, 1, -1, 10**400, -(10**400)]),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.sampled_from([0.0, -0.0, 1e-300, 1e300, NAN, INF, -INF]),
-    st.text(max_size=6),
-    st.sampled_from(FIELD_NAMES),
-)
-junk_keys = st.one_of(st.sampled_from(FIELD_NAMES), st.text(max_size=4), st.integers(-3, 3))
-junk = st.recursive(
-    junk_scalars,
-    lambda children: st.one_of(
-        st.lists(children, max_size=4),
-        st.dictionaries(junk_keys, children, max_size=5),
-    ),
-    max_leaves=16,
-)
-
-
-def _paths(node, prefix=()):
-    """Every (key path) inside a nested dict/list document."""
-    items = node.items() if isinstance(node, dict) else enumerate(node)
-    for key, value in items:
-        yield (*prefix, key)
-        if isinstance(value, (dict, list)):
-            yield from _paths(value, (*prefix, key))
-
-
-def mutate(draw, doc):
-    """Replace, delete or add one to three values anywhere inside ``doc`` (in place)."""
-    for _ in range(draw(st.integers(1, 3))):
-        paths = list(_paths(doc))
-        if not paths:
-            break
-        path = draw(st.sampled_from(paths))
-        parent = doc
-        for key in path[:-1]:
-            parent = parent[key]
-        action = draw(st.sampled_from(["replace", "replace", "delete", "add"]))
-        if action == "replace":
-            parent[path[-1]] = draw(junk)
-        elif action == "delete":
-            del parent[path[-1]]
-        elif isinstance(parent, dict):
-            parent[draw(junk_keys)] = draw(junk)
-        else:
-            parent.append(draw(junk))
-    return doc
+junk, junk_keys = junk_strategies(FIELD_NAMES, max_leaves=16)
 
 
 @st.composite
 def mutated_feature(draw):
     """(base name, a valid feature of that kind with some values broken)."""
     name = draw(st.sampled_from(sorted(BASES)))
-    return name, mutate(draw, BASES[name]())
-
-
-FUZZ = settings(
-    max_examples=200,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
+    return name, mutate(draw, BASES[name](), junk, junk_keys)
 
 
 def _check_feature_or_invalid(spec, space):

@@ -10,12 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safeplan.errors import InvalidInputError
 from safeplan.io.scenario import load_scenario, scenario_from_dict
 from safeplan.pose import compute_pose_bounds
+from tests.fuzz_support import FUZZ, junk_strategies, mutate
 
 DATA = Path(__file__).parent / "data" / "pose"
 NAN = float("nan")
@@ -418,55 +419,14 @@ FIELD_NAMES = [
     "edge",
     "vertex",
 ]
-junk_scalars = st.one_of(
-    st.none(),
-    st.booleans(),
-    st.integers(min_value=-(2**70), max_value=2**70),
-    st.sampled_from([0, -1, 10**400]),
-    st.floats(allow_nan=True, allow_infinity=True),
-    st.text(max_size=6),
-    st.sampled_from(FIELD_NAMES),
-)
-junk_keys = st.one_of(st.sampled_from(FIELD_NAMES), st.text(max_size=4), st.integers(-3, 3))
-junk = st.recursive(
-    junk_scalars,
-    lambda children: st.one_of(
-        st.lists(children, max_size=4), st.dictionaries(junk_keys, children, max_size=5)
-    ),
-    max_leaves=20,
-)
-
-
-def _paths(node, prefix=()):
-    items = node.items() if isinstance(node, dict) else enumerate(node)
-    for key, value in items:
-        yield (*prefix, key)
-        if isinstance(value, (dict, list)):
-            yield from _paths(value, (*prefix, key))
+junk, junk_keys = junk_strategies(FIELD_NAMES, max_leaves=20)
 
 
 @st.composite
 def mutated_doc(draw):
     """A valid scenario (se3 or se2) with one to three values replaced, deleted or added."""
     d = copy.deepcopy(draw(st.sampled_from([BASE_SE3, BASE_SE2])))
-    for _ in range(draw(st.integers(1, 3))):
-        paths = list(_paths(d))
-        if not paths:
-            break
-        path = draw(st.sampled_from(paths))
-        parent = d
-        for key in path[:-1]:
-            parent = parent[key]
-        action = draw(st.sampled_from(["replace", "replace", "delete", "add"]))
-        if action == "replace":
-            parent[path[-1]] = draw(junk)
-        elif action == "delete":
-            del parent[path[-1]]
-        elif isinstance(parent, dict):
-            parent[draw(junk_keys)] = draw(junk)
-        else:
-            parent.append(draw(junk))
-    return d
+    return mutate(draw, d, junk, junk_keys)
 
 
 BASE_SE3 = doc(object={"box": {"size": [0.12, 0.08, 0.05]}}, nominal="wahba", frame="world")
@@ -480,12 +440,6 @@ BASE_SE3["features"] += [
     vertex([0.06, 0.04, 0.025], [0.06, 0.04, 0.325]),
 ]
 BASE_SE2 = planar_doc()
-FUZZ = settings(
-    max_examples=200,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
-)
 NO_DIR = "/nonexistent/safeplan-fuzz"  # mesh paths in junk objects resolve to nothing
 
 
