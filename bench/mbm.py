@@ -36,7 +36,6 @@ from safeplan.evaluation.mbm import (
     MODES,
     OBJECTS,
     SENSOR_POSITION_ERROR_M,
-    SENSOR_TILT_ERROR_RAD,
     SIMPLIFY_TIME_S,
     VAMP_VERSION,
     discover_problems,
@@ -291,6 +290,12 @@ def main(argv=None) -> int:
     ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per plan")
     ap.add_argument("--object", choices=OBJECTS, default="box", help="the held object")
     ap.add_argument("--poses", type=int, default=16, help="true poses sampled per plan")
+    ap.add_argument(
+        "--error-mm",
+        type=float,
+        default=SENSOR_POSITION_ERROR_M * 1e3,
+        help="sensor position bound in mm (tilt bound: half as many degrees)",
+    )
     ap.add_argument("--seed", type=int, default=0, help="base seed of the held objects")
     ap.add_argument("--workers", type=int, default=1, help="local worker processes")
     ap.add_argument("--cluster", default=None, help="address of an existing Dask scheduler")
@@ -322,7 +327,13 @@ def main(argv=None) -> int:
     out = args.out or (Path(tempfile.mkdtemp()) if args.quick else Path("docs/evaluation"))
     out.mkdir(parents=True, exist_ok=True)
     params = trial_params(
-        problems, args.modes.split(","), time_limit, args.seed, args.object, poses
+        problems,
+        args.modes.split(","),
+        time_limit,
+        args.seed,
+        args.object,
+        poses,
+        error_mm=args.error_mm,
     )
     t0 = time.perf_counter()
     results = run_tasks(mbm_trial, params, workers=args.workers, cluster=args.cluster, desc="mbm")
@@ -340,8 +351,8 @@ def main(argv=None) -> int:
         "object": args.object,
         "poses": poses,
         "seed": args.seed,
-        "sensor_position_error_mm": SENSOR_POSITION_ERROR_M * 1e3,
-        "sensor_tilt_error_deg": float(np.degrees(SENSOR_TILT_ERROR_RAD)),
+        "sensor_position_error_mm": float(args.error_mm),
+        "sensor_tilt_error_deg": 0.5 * float(args.error_mm),
         "dense_step_rad": params[0]["dense_step_rad"] if params else None,
         "recheck_step_rad": params[0]["recheck_step_rad"] if params else None,
         "fanout": f"Dask cluster {args.cluster}"

@@ -296,8 +296,15 @@ class HeldObject:
         return {"space": "se3", "frame": HELD_LINK, "features": self.features}
 
 
-def held_object(rng: np.random.Generator, kind: str = "box") -> HeldObject:
+def held_object(
+    rng: np.random.Generator,
+    kind: str = "box",
+    position_error_m: float = SENSOR_POSITION_ERROR_M,
+    tilt_error_rad: float = SENSOR_TILT_ERROR_RAD,
+) -> HeldObject:
     """A seeded held object between the Panda's open fingers (see the module docstring).
+
+    ``position_error_m`` and ``tilt_error_rad`` bound every sensed contact.
 
     Raises:
         InvalidInputError: unknown ``kind``.
@@ -315,7 +322,7 @@ def held_object(rng: np.random.Generator, kind: str = "box") -> HeldObject:
         shape = Box(_BOX_SIZE_M)
         R = exp_so3(w)
         feats = box_features(
-            rng, _BOX_SIZE_M, Pose(R, t), _FEATURES, SENSOR_POSITION_ERROR_M, SENSOR_TILT_ERROR_RAD
+            rng, _BOX_SIZE_M, Pose(R, t), _FEATURES, position_error_m, tilt_error_rad
         )
     else:
         V, F = _can_mesh()
@@ -323,7 +330,7 @@ def held_object(rng: np.random.Generator, kind: str = "box") -> HeldObject:
         # the prism's axis (its z) along the hand's x, like the box's long side
         R = exp_so3(w) @ np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
         feats = polyhedron_features(
-            rng, V, F, Pose(R, t), _FEATURES, SENSOR_POSITION_ERROR_M, SENSOR_TILT_ERROR_RAD
+            rng, V, F, Pose(R, t), _FEATURES, position_error_m, tilt_error_rad
         )
     return HeldObject(kind, shape, Pose(R, t).homogeneous(), feats)
 
@@ -372,6 +379,7 @@ def trial_params(
     poses: int = 16,
     recheck_step_rad: float = 0.002,
     dense_step_rad: float = 0.002,
+    error_mm: float = SENSOR_POSITION_ERROR_M * 1e3,
 ) -> list[dict]:
     """Parameters of every (problem, mode) trial; a problem's seed is shared by its modes.
 
@@ -385,6 +393,8 @@ def trial_params(
         raise InvalidInputError(f"unknown {object_kind!r}; accepted: {OBJECTS}", where="object")
     if not (np.isfinite(time_limit_s) and time_limit_s > 0):
         raise InvalidInputError(f"must be positive, got {time_limit_s}", where="time_limit")
+    if not (np.isfinite(error_mm) and error_mm > 0):
+        raise InvalidInputError(f"must be positive, got {error_mm}", where="error_mm")
     if poses < 0 or recheck_step_rad <= 0 or dense_step_rad <= 0:
         raise InvalidInputError("pose count >= 0 and positive steps required", where="recheck")
     out = []
@@ -404,6 +414,7 @@ def trial_params(
                     "poses": int(poses),
                     "recheck_step_rad": float(recheck_step_rad),
                     "dense_step_rad": float(dense_step_rad),
+                    "error_mm": float(error_mm),
                 }
             )
     return out
@@ -444,7 +455,9 @@ def mbm_trial(p: dict) -> dict:
     out["usable"] = bool(bare.is_valid(start) and bare.is_valid(goal))
 
     rng = np.random.default_rng(p["seed"])
-    held = held_object(rng, p["object"])
+    err_mm = p.get("error_mm", SENSOR_POSITION_ERROR_M * 1e3)
+    # position bound in mm, tilt bound half as many degrees (as in the error study)
+    held = held_object(rng, p["object"], err_mm * 1e-3, float(np.radians(0.5 * err_mm)))
     scen = scenario_from_dict(held.scenario())
     shape = held.shape
     grasp = Grasp(HELD_LINK, shape, scen, TOUCHING)
