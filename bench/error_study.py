@@ -82,13 +82,10 @@ def _markdown(summary: dict, meta: dict) -> str:
 
 
 def _plots(summary: dict, out: Path) -> list[str]:
-    try:
-        import matplotlib
+    from safeplan.adapters.matplotlib_ import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib not installed (pip install 'safeplan[viz]'): no plots", file=sys.stderr)
+    plt = pyplot("plots")
+    if plt is None:
         return []
     rows = summary["cells"]
     files = []

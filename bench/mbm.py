@@ -169,13 +169,10 @@ def _markdown(summary: dict, meta: dict) -> str:
 
 
 def _plot(summary: dict, out: Path) -> list[str]:
-    try:
-        import matplotlib
+    from safeplan.adapters.matplotlib_ import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        print("matplotlib not installed (pip install 'safeplan[viz]'): no plot", file=sys.stderr)
+    plt = pyplot("plot")
+    if plt is None:
         return []
     fams = [*summary["families"], "all"]
     cell = {(r["family"], r["mode"]): r for r in summary["rows"]}

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from safeplan.cli.output import format_pose_bounds, pose_bounds_json
 
 __all__ = ["add_arguments", "run"]
@@ -35,5 +33,4 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(pose_bounds_json(pb), indent=2, allow_nan=False))
     else:
         print(format_pose_bounds(pb))
-    _ = np  # numpy is the data model of the output helpers
     return 0

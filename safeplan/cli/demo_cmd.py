@@ -33,12 +33,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _plot(s: np.ndarray, d: np.ndarray, out: str) -> str | None:
-    try:
-        import matplotlib
+    from safeplan.adapters.matplotlib_ import pyplot
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot("clearance plot")
+    if plt is None:
         return None
     fig, ax = plt.subplots(figsize=(6.4, 3.2))
     ax.plot(s, d * 1000.0, lw=1.5)

@@ -96,6 +96,8 @@ def recheck_path(
                 for name, ob in obstacles:
                     d = fcl_.signed_distance(o, ob)
                     dmin = min(dmin, d)
+                    # a Boolean collide as well: the re-check is the independent witness,
+                    # so it does not rest on FCL's signed distance alone
                     if d <= 0.0 or fcl_.collide(o, ob):
                         hit = True
                         if first is None:

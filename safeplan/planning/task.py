@@ -194,10 +194,6 @@ def _robot(spec, base: Path):
     return RobotModel.from_urdf(urdf, srdf, package_dirs=dirs)
 
 
-def _configuration(value, robot, where: str) -> np.ndarray:
-    return robot.configuration(value, where=where)
-
-
 def read_motion_request(
     path: str | Path, joint_names: Sequence[str]
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -336,8 +332,8 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
                     "missing (or give request: a MoveIt MotionPlanRequest)", where=f'field "{k}"'
                 )
         start, goal = doc["start"], doc["goal"]
-    start = _configuration(start, robot, 'field "start"')
-    goal = _configuration(goal, robot, 'field "goal"')
+    start = robot.configuration(start, where='field "start"')
+    goal = robot.configuration(goal, where='field "goal"')
     inflation = doc.get("inflation", "swept")
     if inflation not in INFLATION_MODES:
         raise InvalidInputError(

@@ -158,11 +158,7 @@ def _check_feasible(P: PosePolytope, nominal_fits) -> None:
     """
     if P.contains(P.x_nominal, tol=0.0) or not P.is_empty:
         return  # the nominal pose is a witness: no LP needed
-    row_feature = (
-        np.array([r.feature for r in P.rows])
-        if not isinstance(P.rows, RowTable)
-        else P.rows.feature
-    )
+    row_feature = P.rows.feature  # build_polytope's RowTable
     feats = sorted({int(f) for f in row_feature})
     conflict = list(feats)
     if len(feats) <= 200:

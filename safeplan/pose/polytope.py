@@ -151,13 +151,16 @@ class PosePolytope:
         LP are returned instead (one side free).
         """
         if self.m == 0:
+            object.__setattr__(self, "_two_sided_free", True)
             return np.eye(self.n)
         # full V is needed for the null space; a full U (m x m) is not
         _, s, Vt = np.linalg.svd(self.A, full_matrices=self.m < self.n)
         smax = s[0] if s.size else 0.0
         rank = int(np.sum(s > TOL.null_space * max(smax, 1.0)))
         if rank < self.n:
+            object.__setattr__(self, "_two_sided_free", True)
             return Vt[rank:].copy()
+        object.__setattr__(self, "_two_sided_free", False)
         if self._paired_rows:
             return np.zeros((0, self.n))  # every wall has its opposite: full rank is bounded
         rays = []
@@ -250,8 +253,7 @@ class PosePolytope:
         fd = self.free_directions
         if fd.shape[0] and np.any(np.abs(fd @ c) > TOL.null_space * max(np.linalg.norm(c), 1.0)):
             # along a null direction both signs are free; along a recession ray only one
-            null_rank = np.linalg.matrix_rank(self.A, tol=None) < self.n
-            if null_rank or np.any(fd @ c > TOL.null_space):
+            if self._two_sided_free or np.any(fd @ c > TOL.null_space):
                 return np.inf
         ans = self._lp.maximize(c)
         if ans.status == "optimal":
