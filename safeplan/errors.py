@@ -7,6 +7,7 @@ and what is accepted. Backend errors are re-raised ``from`` the original.
 from __future__ import annotations
 
 __all__ = [
+    "EnclosureError",
     "InconsistentDataError",
     "InvalidInputError",
     "MissingExtraError",
@@ -42,6 +43,18 @@ class InconsistentDataError(SafeplanError):
 
     def __init__(self, message: str, conflicting: tuple[int, ...] = ()) -> None:
         self.conflicting = tuple(conflicting)
+        super().__init__(message)
+
+
+class EnclosureError(SafeplanError):
+    """The guaranteed pose bounds cannot be closed: the errors are too large for the geometry.
+
+    Attributes:
+        feature: index of the feature whose linearisation remainder grows fastest.
+    """
+
+    def __init__(self, message: str, feature: int | None = None) -> None:
+        self.feature = feature
         super().__init__(message)
 
 

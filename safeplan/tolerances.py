@@ -29,6 +29,16 @@ class Tolerances:
         vertex_round: decimals kept when deduplicating polytope vertices.
         max_vertex_rows: above this many rows, vertices are not enumerated (LPs instead).
         rotation: deviation of ``R^T R`` from identity accepted in a given rotation matrix.
+        enclosure_round: relative pad for floating-point rounding of the guaranteed walls.
+        enclosure_floor: smallest relative trust-region half-width.
+        enclosure_iters: iteration cap of the trust-region search.
+        enclosure_max_rotation: largest trust-region rotation (rad) before giving up.
+        enclosure_empty_tries: doublings of an empty trust region before calling the
+            data inconsistent.
+        enclosure_strict: how far strictly inside its trust region the polytope must lie.
+        enclosure_shrink: margin kept when the trust region is shrunk onto the polytope.
+        enclosure_converged: relative shrink below which the search stops.
+        enclosure_grow: growth factor of a trust region the polytope touches.
     """
 
     zero: float = 1e-12
@@ -45,6 +55,15 @@ class Tolerances:
     vertex_round: int = 10
     max_vertex_rows: int = 20000
     rotation: float = 1e-6
+    enclosure_round: float = 1e-12
+    enclosure_floor: float = 1e-12
+    enclosure_iters: int = 30
+    enclosure_max_rotation: float = 1.0
+    enclosure_empty_tries: int = 0
+    enclosure_strict: float = 1e-6
+    enclosure_shrink: float = 1e-3
+    enclosure_converged: float = 1e-2
+    enclosure_grow: float = 1.5
 
 
 TOL = Tolerances()

@@ -34,7 +34,7 @@ def _scenario_at(R):
 
 def test_euler_chart_agrees_with_local_chart_away_from_singularity():
     feats = _scenario_at(matrix_from_euler_zyz(np.array([0.3, 1.0, -0.5])))
-    pb = compute_pose_bounds(feats, chart="euler_zyz")
+    pb = compute_pose_bounds(feats, chart="euler_zyz", method="first_order")
     assert not pb.warnings or "euler" not in " ".join(pb.warnings)
     ext_e = pb.deviation_extents()
     ext_l = pb.polytope.extents()
@@ -44,7 +44,7 @@ def test_euler_chart_agrees_with_local_chart_away_from_singularity():
 
 def test_euler_chart_near_identity_warns():
     feats = _scenario_at(matrix_from_euler_zyz(np.array([0.2, 0.01, 0.1])))
-    pb = compute_pose_bounds(feats, chart="euler_zyz")
+    pb = compute_pose_bounds(feats, chart="euler_zyz", method="first_order")
     assert any("singular" in w for w in pb.warnings)
 
 

@@ -40,7 +40,11 @@ LOCAL_AXES = ["dx", "dy", "dz", "wx", "wy", "wz"]
 
 
 def bounds(capsys, *args) -> tuple[int, str, str]:
-    code = main(["bounds", *map(str, args)])
+    """``safeplan bounds``; these layout tests pin the first-order numbers unless told."""
+    args = [str(a) for a in args]
+    if "--method" not in args:
+        args += ["--method", "first-order"]
+    code = main(["bounds", *args])
     captured = capsys.readouterr()
     return code, captured.out, captured.err
 
@@ -387,7 +391,7 @@ def test_console_script_exit_codes(tmp_path, capsys):
     assert ok.returncode == EXIT_OK, ok.stderr
     doc = strict_json(ok.stdout)
     assert set(doc) >= ISSUE_KEYS
-    in_process = strict_json(bounds(capsys, BOX, "--json")[1])
+    in_process = strict_json(bounds(capsys, BOX, "--json", "--method", "rigorous")[1])
     np.testing.assert_allclose(
         np.array(doc["extents"], float), np.array(in_process["extents"], float), atol=1e-12
     )

@@ -56,7 +56,7 @@ def test_margin_json_default_has_summary(capsys):
 
 def test_margin_lp_method_and_mesh(capsys):
     code, out, _ = _run(
-        capsys, "margin", DATA / "mesh_scenario.json", "--method", "lp", "--direction", 0, 0, 1
+        capsys, "margin", DATA / "mesh_scenario.json", "--support", "lp", "--direction", 0, 0, 1
     )
     assert code == 0 and "method: lp" in out and "(upper bound)" in out
 

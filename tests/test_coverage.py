@@ -18,7 +18,9 @@ SLACK = 1e-9  # relative to each row's distance from the nominal pose
 
 
 def _violation(pose, pb) -> float:
-    P = pb.polytope
+    P = (
+        pb.first_order_polytope
+    )  # the report's first-order claim (tests/test_enclosure.py: rigorous)
     x = pb.chart("local").coords(pose.rotation[None], pose.position[None])[0]
     half = np.abs(P.b - P.A @ P.x_nominal)
     return float(np.max((P.A @ x - P.b) / half))

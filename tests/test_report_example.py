@@ -30,7 +30,7 @@ def test_vertex_jacobian_equals_report_matrix():
     u2 = np.array([0.1, 0.15])
     c, s = np.cos(theta), np.sin(theta)
     p2 = origin + np.array([[c, -s], [s, c]]) @ u2
-    pb = compute_pose_bounds([_vertex(0, u, p), _vertex(1, u2, p2)])
+    pb = compute_pose_bounds([_vertex(0, u, p), _vertex(1, u2, p2)], method="first_order")
     np.testing.assert_allclose(pb.nominal.position, origin, atol=1e-12)
     batch, (R_y, t_y) = pb.batches[0], pb.projected[0]
     J = pose_jacobians(batch, pb.chart("se2"), R_y, t_y)[0]
@@ -45,9 +45,9 @@ def test_two_vertices_give_eight_planes_and_a_bounded_prism_intersection():
     Rt = np.array([[c, -s], [s, c]])
     us = [np.array([0.2, 0.0]), np.array([-0.1, 0.15])]
     feats = [_vertex(i, u, origin + Rt @ u) for i, u in enumerate(us)]
-    one = compute_pose_bounds(feats[:1])
+    one = compute_pose_bounds(feats[:1], method="first_order")
     assert one.polytope.m == 4 and not one.polytope.bounded  # a single vertex: a helix prism
-    pb = compute_pose_bounds(feats)
+    pb = compute_pose_bounds(feats, method="first_order")
     P = pb.polytope
     assert P.m == 8
     assert P.bounded

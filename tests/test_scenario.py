@@ -13,7 +13,7 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from safeplan.errors import InvalidInputError
+from safeplan.errors import EnclosureError, InvalidInputError
 from safeplan.io.scenario import load_scenario, scenario_from_dict
 from safeplan.pose import compute_pose_bounds
 from tests.fuzz_support import FUZZ, junk_strategies, mutate
@@ -259,10 +259,14 @@ def test_mixed_kinds_fixture_is_bounded_and_consistent():
     scen = load_scenario(DATA / "box_mixed.json")
     kinds = [(f.kind, f.has_direction) for f in scen.features]
     assert kinds == [("face", True), ("edge", True), ("vertex", False), ("face", False)]
-    pb = compute_pose_bounds(scen)
+    pb = compute_pose_bounds(scen, method="first_order")
     assert pb.bounded
     assert pb.warnings == ()
     assert pb.is_consistent(pb.nominal)
+    # four features leave one rotation only loosely bounded (+-4 deg from 1 mm data): the
+    # second-order terms are as large as the bounds and the guaranteed bounds refuse, by name
+    with pytest.raises(EnclosureError, match=r"do not close.*feature \d+'s remainder"):
+        _ = compute_pose_bounds(scen).polytope
 
 
 def test_yaml_with_scalar_bounds_and_comments(tmp_path):

@@ -5,7 +5,8 @@ Each command lives in its own module ``safeplan.cli.<name>_cmd`` exposing
 when their command runs, so ``safeplan --help`` stays fast.
 
 Exit codes shared by all commands: 0 ok, 1 unsafe / no path, 2 invalid input,
-3 inconsistent data or unbounded pose, 4 missing optional extra.
+3 inconsistent data, unbounded pose or guaranteed bounds that do not close,
+4 missing optional extra.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import sys
 from collections.abc import Sequence
 
 from safeplan.errors import (
+    EnclosureError,
     InconsistentDataError,
     InvalidInputError,
     MissingExtraError,
@@ -68,8 +70,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InvalidInputError as exc:
         print(f"error: invalid input: {exc}", file=sys.stderr)
         return EXIT_INVALID
-    except (InconsistentDataError, UnboundedError) as exc:
-        kind = "inconsistent data" if isinstance(exc, InconsistentDataError) else "unbounded"
+    except (InconsistentDataError, UnboundedError, EnclosureError) as exc:
+        if isinstance(exc, InconsistentDataError):
+            kind = "inconsistent data"
+        elif isinstance(exc, UnboundedError):
+            kind = "unbounded"
+        else:
+            kind = "pose bounds do not close"
         print(f"error: {kind}: {exc}", file=sys.stderr)
         return EXIT_INCONSISTENT
     except MissingExtraError as exc:

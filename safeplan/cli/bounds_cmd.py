@@ -5,7 +5,12 @@ from __future__ import annotations
 import argparse
 import json
 
-from safeplan.cli.output import format_pose_bounds, pose_bounds_json
+from safeplan.cli.output import (
+    add_method_argument,
+    format_pose_bounds,
+    method_of,
+    pose_bounds_json,
+)
 
 __all__ = ["add_arguments", "run"]
 
@@ -20,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--nominal", choices=("wahba", "appendix3"), help="override the nominal-pose method"
     )
+    add_method_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -28,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from safeplan.pose import compute_pose_bounds
 
     scen = load_scenario(args.scenario)
-    pb = compute_pose_bounds(scen, chart=args.chart, nominal=args.nominal)
+    pb = compute_pose_bounds(scen, chart=args.chart, nominal=args.nominal, method=method_of(args))
     if args.json:
         print(json.dumps(pose_bounds_json(pb), indent=2, allow_nan=False))
     else:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from safeplan.cli.output import add_method_argument, guarantee_json, guarantee_line, method_of
+
 __all__ = ["add_arguments", "run"]
 
 
@@ -26,6 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="folder holding ROS packages for package:// mesh URIs (repeatable)",
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    add_method_argument(parser)
 
 
 def _mm(v) -> str:
@@ -38,12 +41,14 @@ def run(args: argparse.Namespace) -> int:
     from safeplan.collision import check_clearance, load_scene
 
     scene = load_scene(args.scene, package_dirs=args.package_dir)
-    bounds, model = load_margin_model(args.scenario)
+    bounds, model = load_margin_model(args.scenario, pose_method=method_of(args))
     report = check_clearance(model, bounds.nominal.homogeneous(), scene)
     if args.json:
-        print(json.dumps(report.as_dict(), indent=2, allow_nan=False))
+        doc = {**report.as_dict(), **guarantee_json(model.polytope)}
+        print(json.dumps(doc, indent=2, allow_nan=False))
     else:
         print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
+        print(guarantee_line(model.polytope))
         print(
             f"{'obstacle':<20}{'status':<11}{'test':<13}{'dist mm':>10}{'gap mm':>10}"
             f"{'margin mm':>10}{'slack mm':>10}"

@@ -12,6 +12,7 @@ import json
 
 import numpy as np
 
+from safeplan.cli.output import add_method_argument, guarantee_json, guarantee_line, method_of
 from safeplan.errors import InvalidInputError, UnboundedError
 
 __all__ = ["SPHERE_DIRECTIONS", "add_arguments", "load_margin_model", "run"]
@@ -42,15 +43,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument(
-        "--method",
+        "--support",
         choices=("auto", "vertices", "lp"),
         default="auto",
         help="polytope vertices or LPs (default: vertices unless the polytope is large)",
     )
+    add_method_argument(parser)
 
 
-def load_margin_model(scenario_path: str, method: str = "auto"):
+def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str | None = None):
     """Load a scenario and build the margin model of its object.
+
+    Args:
+        scenario_path: the scenario file.
+        method: how supports are computed (``auto``, ``vertices``, ``lp``).
+        pose_method: ``"rigorous"`` or ``"first_order"`` (default: the scenario's).
 
     Returns:
         ``(pose_bounds, model)``.
@@ -76,7 +83,7 @@ def load_margin_model(scenario_path: str, method: str = "auto"):
             '{"box": {"size": [0.12, 0.08, 0.05]}}',
             where=scenario_path,
         )
-    bounds = compute_pose_bounds(scen, chart="local")
+    bounds = compute_pose_bounds(scen, chart="local", method=pose_method)
     model = MarginModel.build(bounds.polytope, shape, bounds.nominal.rotation, method)
     return bounds, model
 
@@ -89,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
     """Compute and print the margins; returns the exit code."""
     from safeplan.margins import fibonacci_directions
 
-    _, model = load_margin_model(args.scenario, args.method)
+    _, model = load_margin_model(args.scenario, args.support, method_of(args))
     if args.direction:
         labels = [None] * len(args.direction)
         report = model.margin(np.array(args.direction, dtype=float))
@@ -109,6 +116,7 @@ def run(args: argparse.Namespace) -> int:
             "padding_m": None if pad is None else float(pad.padding_m),
             "padding_exact": None if pad is None else bool(pad.exact),
             "method": model.method,
+            **guarantee_json(model.polytope),
             "remainder_m": float(model.remainder_m),
             "w_max_rad": float(model.w_max_rad),
         }
@@ -121,6 +129,7 @@ def run(args: argparse.Namespace) -> int:
     shape = model.shape
     print(f"object: {shape.kind}, radius {1e3 * shape.radius_m:.1f} mm about its origin")
     nv = "" if model.vertices is None else f", {len(model.vertices)} polytope vertices"
+    print(guarantee_line(model.polytope))
     print(f"method: {model.method}{nv}; max |w| = {np.degrees(model.w_max_rad):.3f} deg")
     print(f"{'direction':<26}{'margin mm':>10}{'linear mm':>10}{'remain mm':>10}")
     for label, d, m, lin in zip(

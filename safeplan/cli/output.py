@@ -6,7 +6,58 @@ import numpy as np
 
 from safeplan.pose.estimate import PoseBounds
 
-__all__ = ["format_pose_bounds", "pose_bounds_json"]
+__all__ = [
+    "add_method_argument",
+    "format_pose_bounds",
+    "guarantee_json",
+    "guarantee_line",
+    "method_of",
+    "pose_bounds_json",
+]
+
+
+def add_method_argument(parser) -> None:
+    """Register ``--method rigorous|first-order`` (the pose-bound method) on ``parser``."""
+    parser.add_argument(
+        "--method",
+        choices=("rigorous", "first-order"),
+        help="pose bounds: the guaranteed enclosure (default) or the report's first-order "
+        "polytope (not guaranteed)",
+    )
+
+
+def method_of(args) -> str | None:
+    """The API name of ``--method`` (None when not given: the file's choice stands)."""
+    m = getattr(args, "method", None)
+    return None if m is None else m.replace("-", "_")
+
+
+def guarantee_json(P) -> dict:
+    """What a polytope guarantees, for JSON documents (trust region and per-row widening)."""
+    doc: dict = {"guarantee": P.guarantee}
+    if P.trust_region is not None:
+        doc["trust_region"] = {
+            "basis": P.trust_region.tolist(),
+            "half_widths": np.sum(np.abs(P.trust_region), axis=1).tolist(),
+        }
+        doc["widening"] = P.widening.tolist()
+    return doc
+
+
+def guarantee_line(P) -> str:
+    """One line saying which polytope this is."""
+    if P.guarantee != "rigorous":
+        return "pose bounds: first order (the report's linearisation; not guaranteed)"
+    h = np.sum(np.abs(P.trust_region), axis=1)
+    name = P.chart
+    rot = [2] if name == "se2" else [3, 4, 5]
+    lin = [k for k in range(P.n) if k not in rot]
+    free = "" if P.bounded else ", in the slice orthogonal to the free directions"
+    return (
+        "pose bounds: guaranteed (every exactly consistent pose within the trust region "
+        f"+-{1e3 * float(np.max(h[lin])):.3g} mm / +-{float(np.degrees(np.max(h[rot]))):.3g} deg"
+        f"{free})"
+    )
 
 
 def _finite_or_none(v: float) -> float | None:
@@ -40,6 +91,7 @@ def pose_bounds_json(pb: PoseBounds) -> dict:
             {"feature": i, "weighted": r.tolist(), "max_abs": float(np.max(np.abs(r)))}
             for i, r in enumerate(pb.residuals())
         ],
+        **guarantee_json(P),
         "nominal_method": pb.nominal_result.method,
         "length_scale_m": pb.length_scale_m,
         "warnings": list(pb.warnings),
@@ -64,6 +116,7 @@ def format_pose_bounds(pb: PoseBounds) -> str:
         th = np.degrees(np.arctan2(pb.nominal.rotation[1, 0], pb.nominal.rotation[0, 0]))
         lines.append(f"nominal rotation [deg]: {th:.3f}")
     lines.append(f"chart: {P.chart}   features: {len(pb.features)}   constraints: {P.m}")
+    lines.append(guarantee_line(P))
     lines.append("")
     lines.append(f"{'axis':<8}{'unit':<6}{'min':>12}{'max':>12}")
     for i, name in enumerate(P.axis_names):

@@ -8,6 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
+from safeplan.cli.output import add_method_argument, guarantee_line, method_of
+
 __all__ = ["add_arguments", "format_run", "run"]
 
 
@@ -23,6 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--planner", help="override the task's OMPL planner")
     parser.add_argument("--time-limit", type=float, help="override the task's time limit (s)")
     parser.add_argument("--seed", type=int, help="override the task's seed")
+    add_method_argument(parser)
 
 
 def format_run(run) -> str:
@@ -35,6 +38,7 @@ def format_run(run) -> str:
     if run.grasp is not None:
         nom = run.grasp.bounds.nominal
         pad = run.grasp.margins.padding
+        lines.append(guarantee_line(run.grasp.margins.polytope))
         lines.append(
             f"object in {run.task.grasp.link} [mm]: "
             f"{np.array2string(nom.position * 1000, precision=2, suppress_small=True)}   "
@@ -63,7 +67,13 @@ def run(args: argparse.Namespace) -> int:
     task = load_task(args.task)
     if args.planner:
         task = replace(task, planner=args.planner)
-    result = run_task(task, inflation=args.inflation, time_limit_s=args.time_limit, seed=args.seed)
+    result = run_task(
+        task,
+        inflation=args.inflation,
+        time_limit_s=args.time_limit,
+        seed=args.seed,
+        method=method_of(args),
+    )
     doc = result.to_json()
     if args.json == "-":
         print(json.dumps(doc, indent=1, allow_nan=False))

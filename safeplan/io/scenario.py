@@ -23,7 +23,11 @@ from safeplan.pose.nominal import NOMINAL_METHODS
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict"]
 
-_TOP_FIELDS = ("space", "chart", "nominal", "object", "features", "name", "description", "frame")
+_TOP_FIELDS = (
+    "space", "chart", "nominal", "method", "object", "features", "name", "description", "frame",
+)  # fmt: skip
+#: pose-bound methods a scenario may name (the CLI also accepts "first-order")
+_METHODS = ("rigorous", "first_order")
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,6 +42,7 @@ class Scenario:
         object_spec: the raw ``object`` entry (parsed by :mod:`safeplan.geometry`) or None.
         base_dir: folder that relative paths in the file resolve against.
         frame: name of the reference frame the data are expressed in (informative).
+        method: pose-bound method, ``"rigorous"`` (guaranteed, default) or ``"first_order"``.
     """
 
     space: str
@@ -47,6 +52,7 @@ class Scenario:
     object_spec: Mapping | None
     base_dir: Path
     frame: str | None = None
+    method: str = "rigorous"
 
     @property
     def object_shape(self):
@@ -97,6 +103,14 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
             f"unknown nominal method {nominal!r}; accepted: {list(NOMINAL_METHODS)}",
             where='field "nominal"',
         )
+    method = doc.get("method", "rigorous")
+    if method == "first-order":
+        method = "first_order"
+    if method not in _METHODS:
+        raise InvalidInputError(
+            f"unknown pose-bound method {method!r}; accepted: {list(_METHODS)}",
+            where='field "method"',
+        )
     feats = doc.get("features")
     if not isinstance(feats, list) or not feats:
         raise InvalidInputError(
@@ -111,7 +125,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
             "expected an object such as {box: {size: [...]}}", where='field "object"'
         )
     frame = None if doc.get("frame") is None else str(doc.get("frame"))
-    scen = Scenario(space, chart, nominal, features, obj, Path(base_dir), frame)
+    scen = Scenario(space, chart, nominal, features, obj, Path(base_dir), frame, method)
     if obj is not None:
         _ = scen.object_shape  # validate now, where the data enter
     return scen

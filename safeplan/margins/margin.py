@@ -234,6 +234,10 @@ class MarginModel:
             )
         R = _rotation(R_nominal)
         _ = polytope.chebyshev  # raises InconsistentDataError when empty
+        if polytope.guarantee == "rigorous" and not polytope.bounded:
+            # the guarantee covers the slice orthogonal to the free directions; along
+            # them the object moves in its own frame, which rotations carry everywhere
+            raise _unbounded("a guaranteed margin", polytope)
         if method == "auto":
             method = "vertices" if polytope.bounded and polytope.m <= TOL.max_vertex_rows else "lp"
         if method == "vertices":

@@ -46,7 +46,7 @@ __all__ = [
 
 _TASK_FIELDS = (
     "robot", "scene", "grasp", "start", "goal", "request", "planner", "time_limit",
-    "seed", "inflation", "name", "description", "simplify",
+    "seed", "inflation", "name", "description", "simplify", "method",
 )  # fmt: skip
 _GRASP_FIELDS = ("link", "object", "sensing", "touching")
 
@@ -84,6 +84,8 @@ class Task:
         inflation: ``none``, ``padding`` or ``swept``.
         simplify: simplify (and re-certify) the path.
         source: file the task came from.
+        method: pose-bound method of the held object (``"rigorous"`` or ``"first_order"``;
+            None: the sensing scenario's).
     """
 
     robot: object
@@ -97,6 +99,7 @@ class Task:
     inflation: str = "swept"
     simplify: bool = True
     source: str = ""
+    method: str | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -150,9 +153,11 @@ class TaskRun:
             "state_checks": r.state_checks,
             "motion_checks": r.motion_checks,
             "inflation": self.inflation,
+            "guarantee": None,
             "object_pose_in_link": None,
         }
         if self.grasp is not None:
+            doc["guarantee"] = self.grasp.margins.polytope.guarantee
             nom = self.grasp.bounds.nominal
             doc["object_pose_in_link"] = {
                 "link": self.task.grasp.link,
@@ -352,8 +357,27 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     simplify = doc.get("simplify", True)
     if not isinstance(simplify, bool):
         raise InvalidInputError("must be true or false", where='field "simplify"')
+    method = doc.get("method")
+    if method == "first-order":
+        method = "first_order"
+    if method is not None and method not in ("rigorous", "first_order"):
+        raise InvalidInputError(
+            f"unknown pose-bound method {method!r}; accepted: ['rigorous', 'first_order']",
+            where='field "method"',
+        )
     return Task(
-        robot, scene, grasp, start, goal, planner, float(tl), seed, inflation, simplify, source
+        robot,
+        scene,
+        grasp,
+        start,
+        goal,
+        planner,
+        float(tl),
+        seed,
+        inflation,
+        simplify,
+        source,
+        method,
     )
 
 
@@ -387,8 +411,15 @@ def scene_obstacles(scene) -> tuple:
     return tuple(out)
 
 
-def prepare_grasp(grasp: Grasp, inflation: str = "swept") -> PreparedGrasp:
+def prepare_grasp(
+    grasp: Grasp, inflation: str = "swept", method: str | None = None
+) -> PreparedGrasp:
     """Pose stage + margins stage for a grasp: the object ready to attach.
+
+    Args:
+        grasp: the held object.
+        inflation: ``none``, ``padding`` or ``swept``.
+        method: pose-bound method (default: the sensing scenario's, else ``"rigorous"``).
 
     Raises:
         InconsistentDataError: contradicting sensing data.
@@ -399,7 +430,9 @@ def prepare_grasp(grasp: Grasp, inflation: str = "swept") -> PreparedGrasp:
     from safeplan.planning.bodies import AttachedObject
     from safeplan.pose import compute_pose_bounds
 
-    pb = compute_pose_bounds(grasp.scenario, length_scale=float(grasp.shape.radius_m))
+    pb = compute_pose_bounds(
+        grasp.scenario, length_scale=float(grasp.shape.radius_m), method=method
+    )
     model = MarginModel.build(pb.polytope, grasp.shape, pb.nominal.rotation)
     geo = inflate(model, inflation)
     attached = AttachedObject(
@@ -417,13 +450,15 @@ def run_task(
     edge_checking: str = "certified",
     time_limit_s: float | None = None,
     seed: int | None = None,
+    method: str | None = None,
 ) -> TaskRun:
-    """Plan ``task`` (optionally overriding its inflation mode, time limit or seed)."""
+    """Plan ``task`` (optionally overriding its inflation mode, time limit, seed or method)."""
     from safeplan.planning.hook import SafetyChecker
     from safeplan.planning.planner import plan
 
     mode = inflation or task.inflation
-    grasp = prepare_grasp(task.grasp, mode) if task.grasp is not None else None
+    method = method or task.method
+    grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
     checker = SafetyChecker(
         task.robot, scene_obstacles(task.scene), grasp.attached if grasp else None
     )

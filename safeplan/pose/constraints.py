@@ -23,7 +23,7 @@ from safeplan.pose.features import FeatureBatch
 from safeplan.pose.polytope import RowTable
 from safeplan.tolerances import TOL
 
-__all__ = ["batch_constraints", "gram_schmidt_normals", "pose_jacobians"]
+__all__ = ["batch_constraints", "batch_rows", "gram_schmidt_normals", "pose_jacobians"]
 
 
 def pose_jacobians(
@@ -70,10 +70,16 @@ def gram_schmidt_normals(J: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]
     return N, g
 
 
-def batch_constraints(
+def batch_rows(
     batch: FeatureBatch, chart: Chart, R_y: np.ndarray, t_y: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, RowTable]:
-    """Rows of ``A x <= b`` contributed by the features of ``batch``.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Prism walls of the batch's features at their projected poses ``y``.
+
+    Returns:
+        ``(N, reach_unit, x_y)``: N (k, m, n) unit normals, reach_unit (k, m) the
+        normal component ``n_j . J_j`` of one unit of sense variable j (so
+        ``N[:, j] / reach_unit[:, j]`` is row j of ``J^-1``), and x_y (k, n) the chart
+        coordinates of the projected poses.
 
     Raises:
         InvalidInputError: a feature's Jacobian is singular (e.g. polar angles at the pole).
@@ -96,8 +102,23 @@ def batch_constraints(
         )
     x_y = chart.coords(R_y, t_y)  # (k, n)
     Jj = np.stack([J[:, :, j] for j in range(m)], axis=1)  # (k, m, n)
+    return N, np.sum(N * Jj, -1), x_y
+
+
+def batch_constraints(
+    batch: FeatureBatch, chart: Chart, R_y: np.ndarray, t_y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, RowTable]:
+    """Rows of ``A x <= b`` contributed by the features of ``batch``.
+
+    Per feature, the m upper walls come first, then the m lower walls.
+
+    Raises:
+        InvalidInputError: a feature's Jacobian is singular (e.g. polar angles at the pole).
+    """
+    N, reach_unit, x_y = batch_rows(batch, chart, R_y, t_y)
+    m = N.shape[1]
     centre = np.einsum("kmn,kn->km", N, x_y)
-    reach = np.sum(N * Jj, -1) * batch.eps  # n_j . (eps_j J_j) > 0
+    reach = reach_unit * batch.eps  # n_j . (eps_j J_j) > 0
     A = np.concatenate([N, -N], axis=1).reshape(-1, chart.dim)
     b = np.concatenate([centre + reach, -(centre - reach)], axis=1).reshape(-1)
     k = batch.k

@@ -13,14 +13,17 @@ import numpy as np
 
 from safeplan.errors import InconsistentDataError, InvalidInputError
 from safeplan.pose.charts import Chart, Pose, make_chart
-from safeplan.pose.constraints import batch_constraints
+from safeplan.pose.enclosure import RowStack, guaranteed_polytope, stack_rows
 from safeplan.pose.features import Feature, FeatureBatch, group_features
 from safeplan.pose.nominal import NominalResult, estimate_nominal
-from safeplan.pose.polytope import PosePolytope, RowTable
+from safeplan.pose.polytope import PosePolytope
 from safeplan.pose.projection import project_nominal
 from safeplan.tolerances import TOL
 
-__all__ = ["PoseBounds", "build_polytope", "compute_pose_bounds"]
+__all__ = ["METHODS", "PoseBounds", "build_polytope", "compute_pose_bounds"]
+
+#: pose-bound methods: the guaranteed enclosure (default) or the report's first-order polytope
+METHODS = ("rigorous", "first_order")
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +38,7 @@ class PoseBounds:
         length_scale_m: length scale ``L`` of the projection metric.
         projected: per batch, the projected poses ``(R_y, t_y)`` (Appendix IV).
         warnings: human-readable warnings (e.g. Euler singularity).
+        method: ``"rigorous"`` (guaranteed enclosure, docs/theory.md) or ``"first_order"``.
     """
 
     nominal: Pose
@@ -45,6 +49,7 @@ class PoseBounds:
     batches: tuple[FeatureBatch, ...] = field(repr=False)
     projected: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
     warnings: tuple[str, ...] = ()
+    method: str = "rigorous"
 
     @property
     def space(self) -> str:
@@ -55,26 +60,64 @@ class PoseBounds:
         """A chart anchored at the nominal pose (the requested one by default)."""
         return make_chart(name or self.chart_name, self.nominal)
 
+    @property
+    def _local_name(self) -> str:
+        return "se2" if self.space == "se2" else "local"
+
     @cached_property
     def polytope(self) -> PosePolytope:
-        """The pose polytope in the local chart (se2: the planar chart)."""
-        return self.polytope_in("se2" if self.space == "se2" else "local")
+        """The pose polytope of :attr:`method` in the local chart (se2: the planar chart)."""
+        return self.polytope_in(self._local_name)
 
     @cached_property
     def polytope_in_chart(self) -> PosePolytope:
         """The pose polytope in the requested chart."""
+        if self.chart_name == self._local_name:
+            return self.polytope
         return self.polytope_in(self.chart_name)
 
-    def polytope_in(self, chart_name: str) -> PosePolytope:
+    @cached_property
+    def first_order_polytope(self) -> PosePolytope:
+        """The report's first-order polytope in the local chart, whatever :attr:`method` is."""
+        if self.method == "first_order":
+            return self.polytope
+        return self.polytope_in(self._local_name, method="first_order")
+
+    def polytope_in(self, chart_name: str, method: str | None = None) -> PosePolytope:
         """The pose polytope ``A x <= b`` in chart ``chart_name``.
+
+        Args:
+            chart_name: ``"local"``, ``"euler_zyz"`` or ``"se2"``.
+            method: ``"rigorous"`` or ``"first_order"`` (default: :attr:`method`).
 
         Raises:
             InconsistentDataError: the constraints admit no pose.
+            EnclosureError: the guaranteed bounds do not close.
+            InvalidInputError: guaranteed bounds asked for in the Euler chart.
         """
+        method = method or self.method
         free = self.nominal_result.free_directions
-        P = build_polytope(self.batches, self.projected, self.chart(chart_name), free)
-        _check_feasible(P, lambda: self.is_consistent(self.nominal, TOL.contains))
-        return P
+        chart = self.chart(chart_name)
+        stack = stack_rows(self.batches, self.projected, chart)
+        P, F = _first_order(stack, chart, free)
+        if method == "first_order":
+            _check_feasible(P, lambda: self.is_consistent(self.nominal, TOL.contains))
+            return P
+        if chart_name == "euler_zyz":
+            raise InvalidInputError(
+                "guaranteed pose bounds are computed in the local chart; the euler_zyz chart "
+                "is available with the first-order method only (--method first-order)",
+                where='field "chart"',
+            )
+        try:
+            return guaranteed_polytope(self.batches, chart, self.length_scale_m, P, stack, F)
+        except InconsistentDataError as exc:
+            names = _conflicting_features(P)
+            raise InconsistentDataError(
+                f"{exc}; features {names} conflict (check their matching to the model and "
+                "their bounds)",
+                tuple(names),
+            ) from None
 
     @property
     def free_directions(self) -> np.ndarray:
@@ -122,20 +165,20 @@ def build_polytope(
             rows are made exactly orthogonal to the free directions instead, so the
             polytope is unbounded along them, as the data are.
     """
-    A_parts, b_parts, tables = [], [], []
-    for batch, (R_y, t_y) in zip(batches, projected, strict=True):
-        A, b, origins = batch_constraints(batch, chart, R_y, t_y)
-        A_parts.append(A)
-        b_parts.append(b)
-        tables.append(origins)
-    rows = RowTable.concatenate(tables)
-    order = np.argsort(rows.feature, kind="stable")  # rows in feature order
-    A = np.vstack(A_parts)[order]
-    b = np.concatenate(b_parts)[order]
+    return _first_order(stack_rows(batches, projected, chart), chart, free)[0]
+
+
+def _first_order(
+    stack: RowStack, chart: Chart, free: np.ndarray | None
+) -> tuple[PosePolytope, np.ndarray]:
+    """The first-order polytope of ``stack`` and the chart basis of the free directions."""
+    A = stack.A
+    F = np.zeros((0, chart.dim))
     if free is not None and free.shape[0]:
         F = chart_directions(chart, free)
         A = A - (A @ F.T) @ F
-    return PosePolytope(A, b, chart.x_nominal, chart.name, rows.take(order), chart.axis_names)
+    P = PosePolytope(A, stack.b, chart.x_nominal, chart.name, stack.rows, chart.axis_names)
+    return P, F
 
 
 def chart_directions(chart: Chart, local_dirs: np.ndarray) -> np.ndarray:
@@ -158,19 +201,7 @@ def _check_feasible(P: PosePolytope, nominal_fits) -> None:
     """
     if P.contains(P.x_nominal, tol=0.0) or not P.is_empty:
         return  # the nominal pose is a witness: no LP needed
-    row_feature = P.rows.feature  # build_polytope's RowTable
-    feats = sorted({int(f) for f in row_feature})
-    conflict = list(feats)
-    if len(feats) <= 200:
-        # deletion filter: drop every feature whose removal keeps the system infeasible
-        for f in feats:
-            trial = [g for g in conflict if g != f]
-            if not trial:
-                continue
-            keep = np.isin(row_feature, trial)
-            sub = PosePolytope(P.A[keep], P.b[keep], P.x_nominal, P.chart)
-            if sub.is_empty:
-                conflict = trial
+    conflict = _conflicting_features(P)
     if nominal_fits():
         raise InconsistentDataError(
             "the linearised pose constraints do not intersect although the nominal pose fits "
@@ -183,6 +214,28 @@ def _check_feasible(P: PosePolytope, nominal_fits) -> None:
         f"features {conflict} conflict (check their matching to the model and their bounds)",
         tuple(conflict),
     )
+
+
+def _conflicting_features(P: PosePolytope) -> list[int]:
+    """Features of an empty first-order polytope that conflict (deletion filter).
+
+    Every feature whose removal keeps the system infeasible is dropped; with more
+    than 200 features, or when ``P`` itself is not empty, all features are named.
+    """
+    row_feature = P.rows.feature  # build_polytope's RowTable
+    feats = sorted({int(f) for f in row_feature})
+    conflict = list(feats)
+    if len(feats) > 200 or not P.is_empty:
+        return conflict
+    for f in feats:
+        trial = [g for g in conflict if g != f]
+        if not trial:
+            continue
+        keep = np.isin(row_feature, trial)
+        sub = PosePolytope(P.A[keep], P.b[keep], P.x_nominal, P.chart)
+        if sub.is_empty:
+            conflict = trial
+    return conflict
 
 
 def _length_scale(features: Sequence[Feature], object_radius: float | None) -> float:
@@ -202,6 +255,7 @@ def compute_pose_bounds(
     chart: str | None = None,
     nominal: str | None = None,
     length_scale: float | None = None,
+    method: str | None = None,
 ) -> PoseBounds:
     """Run the pose stage on sensed features or a loaded scenario.
 
@@ -213,6 +267,9 @@ def compute_pose_bounds(
         nominal: nominal-pose method, ``"wahba"`` (default) or ``"appendix3"``.
         length_scale: ``L`` of the projection metric (default: the object's radius,
             else the largest model-point distance from the object origin).
+        method: ``"rigorous"`` (default: the guaranteed enclosure, docs/theory.md) or
+            ``"first_order"`` (the report's polytope); default: the scenario's, else
+            ``"rigorous"``.
 
     Returns:
         The nominal pose, the polytope (lazily) and diagnostics.
@@ -228,7 +285,14 @@ def compute_pose_bounds(
         chart = chart or scen.chart
         nominal = nominal or scen.nominal
         radius = scen.object_radius_m
+        method = method or getattr(scen, "method", None)
     features = tuple(features)
+    method = method or "rigorous"
+    if method not in METHODS:
+        raise InvalidInputError(
+            f"unknown pose-bound method {method!r}; accepted: {list(METHODS)}",
+            where='field "method"',
+        )
     if not features:
         raise InvalidInputError(
             "no features: at least one sensed feature is needed", where='field "features"'
@@ -269,4 +333,6 @@ def compute_pose_bounds(
             f"the nominal pose misses some datum by {worst:.2f} times its bound: "
             "the data are barely consistent or mismatched"
         )
-    return PoseBounds(nom.pose, chart, features, nom, L, batches, projected, tuple(warnings))
+    return PoseBounds(
+        nom.pose, chart, features, nom, L, batches, projected, tuple(warnings), method
+    )

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from safeplan.pose.rotations import cross3, exp_so3, tilt_axes
+from safeplan.pose.taylor import Box, Scalar, Vector
+from safeplan.tolerances import TOL
 
 __all__ = ["KINDS", "KindModel", "Motion"]
 
@@ -73,6 +75,65 @@ def _polar(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
+
+
+# ---------------------------------------------------------------- enclosure helpers
+def _sin_bound(eps: np.ndarray) -> np.ndarray:
+    """``max |sin(a)|`` over ``|a| <= eps``."""
+    return np.sin(np.minimum(eps, 0.5 * np.pi))
+
+
+def _rotated_model(data: dict, key: str, R_nom: np.ndarray, box: Box) -> Vector:
+    """Model of the model vector ``data[key]`` (k, d) turned by the pose's rotation."""
+    return Vector.rotated(data[key] @ R_nom.T, box)
+
+
+def _point_gap(
+    data: dict, R_nom: np.ndarray, t_nom: np.ndarray, box: Box, line: bool = False
+) -> Vector:
+    """Model of ``t + R u - p``: the predicted model point minus the sensed point.
+
+    For a line (``line=True``) ``u`` is first slid along the model direction to the
+    point nearest the sensed point at the nominal pose: the same line, but a short
+    gap keeps the products in the offset surrogates (and their remainders) small.
+    """
+    k = data["p"].shape[0]
+    u = data["u"]
+    if line:
+        p_obj = (data["p"] - t_nom) @ R_nom  # sensed points in the object frame
+        u = u + np.sum((p_obj - u) * data["m"], -1)[:, None] * data["m"]
+    q = Vector.translation(k, box) + Vector.rotated(u @ R_nom.T, box)
+    return q.shift(t_nom - data["p"])
+
+
+def _plane_gap(data: dict, R_nom: np.ndarray, t_nom: np.ndarray, box: Box) -> Scalar:
+    """Model of ``d - (R m) . (p - t)``: signed gap from the sensed point to the predicted plane."""
+    k = data["p"].shape[0]
+    v = _rotated_model(data, "m", R_nom, box)
+    lever = -v.dot_const(data["p"] - t_nom)
+    return (lever + v.dot(Vector.translation(k, box))).shift(data["d"])
+
+
+def _line_offsets(v: Vector, gap: Vector, n: np.ndarray, axes: list[np.ndarray]) -> list[Scalar]:
+    """Models of ``(n . v) e . (q' - p)`` for a line sensed with direction ``n``.
+
+    ``q'`` is where the predicted line (through ``gap + p`` along ``v``) crosses the
+    plane through ``p`` normal to ``n``: ``(n . v) e . (q' - p) = (n . v) e . gap -
+    (n . gap) e . v``. Since ``|n . v| <= 1`` the offset bound carries over.
+    """
+    D = v.dot_const(n)
+    along = gap.dot_const(n)
+    return [D * gap.dot_const(e) - along * v.dot_const(e) for e in axes]
+
+
+def _tilt_models(v: Vector, data: dict, eps: np.ndarray) -> tuple[list[Scalar], np.ndarray]:
+    """Tilt surrogates of a sensed unit vector ``n`` against the predicted ``v``.
+
+    The tilt residuals are ``T1 = -(theta / sin theta) v . e2`` and
+    ``T2 = (theta / sin theta) v . e1`` (theta the angle between n and v). As
+    ``|Tj| <= theta``, ``|v . e2| <= sin |T1|`` and ``|v . e1| <= sin |T2|``.
+    """
+    return [-v.dot_const(data["e2"]), v.dot_const(data["e1"])], _sin_bound(eps)
 
 
 @dataclass(frozen=True)
@@ -124,6 +185,28 @@ class KindModel:
 
     def seed(self, data: dict, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exactly consistent poses (k, ...) near the single pose ``(R, t)``."""
+        raise NotImplementedError
+
+    def enclosure(
+        self, data: dict, eps: np.ndarray, R_nom: np.ndarray, t_nom: np.ndarray, box: Box
+    ) -> tuple[list[Scalar], np.ndarray, np.ndarray]:
+        """Surrogates of the sense variables with rigorous remainders over ``box``.
+
+        For sense variable j, a Taylor model ``s_j`` of a quantity that every exactly
+        consistent pose keeps within ``[lo_j, hi_j]``: the residual itself where it is
+        polynomial in the rotated model vectors, otherwise a polynomial quantity the
+        bound ``|residual_j| <= eps_j`` implies (docs/theory.md lists each one).
+
+        Args:
+            data: the batch's stacked arrays.
+            eps: (k, m) error bounds.
+            R_nom: nominal rotation (the box's centre).
+            t_nom: nominal position (the box's centre).
+            box: the trust region in the local (se2: planar) chart.
+
+        Returns:
+            ``(models, lo, hi)``: m scalar models over the k features, and (k, m) bounds.
+        """
         raise NotImplementedError
 
     # ------------------------------------------------------------------ shared
@@ -242,6 +325,34 @@ class FacePointNormal(KindModel):
         tk = t + (np.sum(n * (p - t), -1) - data["d"])[:, None] * n
         return Rk, np.broadcast_to(tk, (k, 3)).copy()
 
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        # |offset| = |gap| / |n . v| <= eps implies |gap| <= eps
+        v = _rotated_model(data, "m", R_nom, box)
+        models = [_plane_gap(data, R_nom, t_nom, box)]
+        lo, hi = [-eps[:, 0]], [eps[:, 0]]
+        if not self.polar:
+            tilts, s = _tilt_models(v, data, eps[:, 1:])
+            lo_all = np.column_stack([*lo, -s[:, 0], -s[:, 1]])
+            return [*models, *tilts], lo_all, -lo_all
+        # polar angles: alpha = arccos(v_z) is monotone, so v_z lies between cosines;
+        # |sin(beta - beta0)| |v_xy| = |v . (-sin beta0, cos beta0, 0)|
+        a0, b0 = _polar(data["n"])
+        ea, eb = eps[:, 1], eps[:, 2]
+        k = a0.shape[0]
+        ez = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (k, 3))
+        side = np.stack([-np.sin(b0), np.cos(b0), np.zeros(k)], -1)
+        a_lo, a_hi = np.maximum(a0 - ea, 0.0), np.minimum(a0 + ea, np.pi)
+        sin_max = np.where(
+            (a_lo <= 0.5 * np.pi) & (a_hi >= 0.5 * np.pi),
+            1.0,
+            np.maximum(np.sin(a_lo), np.sin(a_hi)),
+        )
+        s_b = sin_max * _sin_bound(eb)
+        models += [v.dot_const(ez), v.dot_const(side)]
+        lo += [np.cos(a_hi), -s_b]
+        hi += [np.cos(a_lo), s_b]
+        return models, np.column_stack(lo), np.column_stack(hi)
+
 
 class FacePoint(KindModel):
     """Face sensed by a point only (no normal). Sense: offset. Symmetry: five."""
@@ -270,6 +381,9 @@ class FacePoint(KindModel):
         k = n_pred.shape[0]
         tk = t + (np.sum(n_pred * (data["p"] - t), -1) - data["d"])[:, None] * n_pred
         return np.broadcast_to(R, (k, 3, 3)).copy(), tk
+
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        return [_plane_gap(data, R_nom, t_nom, box)], -eps, eps.copy()
 
 
 class EdgePointDirection(KindModel):
@@ -320,6 +434,14 @@ class EdgePointDirection(KindModel):
         tk = t + gap - np.sum(gap * n, -1)[:, None] * n
         return Rk, tk
 
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        v = _rotated_model(data, "m", R_nom, box)
+        gap = _point_gap(data, R_nom, t_nom, box, line=True)
+        offsets = _line_offsets(v, gap, data["n"], [data["e1"], data["e2"]])
+        tilts, s = _tilt_models(v, data, eps[:, 2:])
+        lo = np.column_stack([-eps[:, :2], -s])
+        return offsets + tilts, lo, -lo
+
 
 class EdgePoint(KindModel):
     """Edge sensed by a point only. Sense: two perpendicular offsets. Symmetry: four."""
@@ -354,6 +476,31 @@ class EdgePoint(KindModel):
         tk = t + gap - np.sum(gap * n_pred, -1)[:, None] * n_pred
         return np.broadcast_to(R, (k, 3, 3)).copy(), tk
 
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        # the residual is the perpendicular gap delta = gap - (gap . v) v in the axes
+        # of the predicted direction v; its components along the nominal axes differ
+        # by at most |delta| |e(v) - e(v0)|, and |delta| <= |eps|
+        v = _rotated_model(data, "m", R_nom, box)
+        gap = _point_gap(data, R_nom, t_nom, box, line=True)
+        delta = gap - v.times(gap.dot(v))
+        m0 = data["m"] @ R_nom.T
+        e1, e2 = tilt_axes(m0)
+        rho = min(box.rot_max, 2.0)
+        circle = np.linalg.norm(eps, axis=1)
+        z_arm = np.linalg.norm(m0[:, :2], axis=1)  # |m0 x z|
+        x_arm = np.linalg.norm(m0[:, 1:], axis=1)  # |m0 x x|
+        same_z = z_arm - rho >= TOL.axis_pole
+        same_x = z_arm + rho < TOL.axis_pole
+        arm = np.where(same_z, z_arm, x_arm)
+        turn1 = np.where(
+            same_z | same_x, np.minimum(2.0, 2.0 * rho / np.maximum(arm, TOL.zero)), 2.0
+        )
+        turn2 = np.minimum(turn1 + rho, 2.0)
+        s1 = np.minimum(eps[:, 0] + circle * turn1, circle)
+        s2 = np.minimum(eps[:, 1] + circle * turn2, circle)
+        hi = np.column_stack([s1, s2])
+        return [delta.dot_const(e1), delta.dot_const(e2)], -hi, hi
+
 
 class Vertex(KindModel):
     """Vertex sensed by a point. Sense: three coordinates. Symmetry: three rotations."""
@@ -378,6 +525,12 @@ class Vertex(KindModel):
     def seed(self, data, R, t):
         k = data["p"].shape[0]
         return np.broadcast_to(R, (k, 3, 3)).copy(), data["p"] - data["u"] @ R.T
+
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        gap = _point_gap(data, R_nom, t_nom, box)
+        k = eps.shape[0]
+        axes = [np.broadcast_to(e, (k, 3)) for e in _E3]
+        return [gap.dot_const(e) for e in axes], -eps, eps.copy()
 
 
 # ====================================================================== se2 kinds
@@ -413,6 +566,11 @@ class Vertex2(KindModel):
     def seed(self, data, R, t):
         k = data["p"].shape[0]
         return np.broadcast_to(R, (k, 2, 2)).copy(), data["p"] - data["u"] @ R.T
+
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        gap = _point_gap(data, R_nom, t_nom, box)
+        k = eps.shape[0]
+        return [gap.dot_const(np.broadcast_to(e, (k, 2))) for e in np.eye(2)], -eps, eps.copy()
 
 
 class Edge2PointDirection(KindModel):
@@ -450,6 +608,16 @@ class Edge2PointDirection(KindModel):
         tk = t + gap - np.sum(gap * n, -1)[:, None] * n
         return Rk, tk
 
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        v = _rotated_model(data, "m", R_nom, box)
+        gap = _point_gap(data, R_nom, t_nom, box, line=True)
+        side = _perp(data["n"])
+        (offset,) = _line_offsets(v, gap, data["n"], [side])
+        # |tilt| <= eps implies |sin tilt| = |perp(n) . v| <= sin eps
+        s = _sin_bound(eps[:, 1])
+        lo = np.column_stack([-eps[:, 0], -s])
+        return [offset, v.dot_const(side)], lo, -lo
+
 
 class Edge2Point(KindModel):
     """Planar edge sensed by a point only. Sense offset; symmetry slide and rotation."""
@@ -480,6 +648,11 @@ class Edge2Point(KindModel):
         gap = data["p"] - t - data["u"] @ R.T
         tk = t + gap - np.sum(gap * n_pred, -1)[:, None] * n_pred
         return np.broadcast_to(R, (k, 2, 2)).copy(), tk
+
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        v = _rotated_model(data, "m", R_nom, box)
+        gap = _point_gap(data, R_nom, t_nom, box, line=True)
+        return [v.perp().dot(gap)], -eps, eps.copy()
 
 
 #: (space, kind name, has direction, polar) -> model

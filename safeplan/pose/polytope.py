@@ -23,7 +23,10 @@ from safeplan.errors import (
 )
 from safeplan.tolerances import TOL
 
-__all__ = ["PosePolytope", "RowOrigin", "RowTable"]
+__all__ = ["GUARANTEES", "PosePolytope", "RowOrigin", "RowTable"]
+
+#: what a polytope claims: every exactly consistent pose (near the nominal), or first order
+GUARANTEES = ("rigorous", "first_order")
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,12 @@ class PosePolytope:
             ``"se2"``).
         rows: per-row origin (feature index, sense variable); may be empty.
         axis_names: names of the n pose axes.
+        guarantee: ``"rigorous"`` (contains every exactly consistent pose connected to
+            the trust region, docs/theory.md) or ``"first_order"`` (the report's
+            linearisation; also any polytope built by hand).
+        trust_region: (n,) half-widths of the trust region about the nominal pose
+            (rigorous polytopes only).
+        widening: (m,) amount added to each first-order ``b`` (rigorous polytopes only).
     """
 
     A: np.ndarray
@@ -99,6 +108,9 @@ class PosePolytope:
     chart: str = "local"
     rows: Sequence[RowOrigin] = ()
     axis_names: tuple[str, ...] = field(default=())
+    guarantee: str = "first_order"
+    trust_region: np.ndarray | None = field(default=None, repr=False)
+    widening: np.ndarray | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         A = np.array(self.A, dtype=float)
@@ -116,6 +128,11 @@ class PosePolytope:
             object.__setattr__(self, name, arr)
         if not self.axis_names:
             object.__setattr__(self, "axis_names", tuple(f"x{i}" for i in range(x.shape[0])))
+        if self.guarantee not in GUARANTEES:
+            raise InvalidInputError(
+                f"unknown guarantee {self.guarantee!r}; accepted: {list(GUARANTEES)}",
+                where="polytope",
+            )
 
     # ------------------------------------------------------------------ constructors
     @classmethod

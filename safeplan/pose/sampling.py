@@ -89,3 +89,50 @@ def sample_consistent_poses(
                 if len(poses) == n:
                     break
     return poses
+
+
+def extreme_consistent_poses(
+    bounds, directions: np.ndarray, start: np.ndarray | None = None, max_iter: int = 200
+) -> np.ndarray:
+    """Exactly consistent poses pushed as far as the data allow along chart directions.
+
+    For each direction ``c`` (local chart, or se2), maximise ``c . x`` subject to
+    every residual within its bound, evaluated exactly (no linearisation), with
+    SLSQP from ``start`` (default: the nominal pose). Only results that pass
+    :meth:`PoseBounds.is_consistent` with zero slack are returned: these are the
+    hardest test points for an enclosure.
+
+    Args:
+        bounds: a :class:`safeplan.pose.PoseBounds`.
+        directions: (k, n) chart directions.
+        start: (n,) chart point to start from.
+        max_iter: SLSQP iteration cap.
+
+    Returns:
+        (j, n) chart coordinates of the exactly consistent optima (j <= k).
+    """
+    from scipy.optimize import minimize
+
+    chart = bounds.chart("se2" if bounds.space == "se2" else "local")
+    n = chart.dim
+    x0 = chart.x_nominal if start is None else np.asarray(start, float)
+
+    def margins(x: np.ndarray) -> np.ndarray:
+        r = np.concatenate(bounds.residuals(chart.pose(x)))
+        # a hair inside: SLSQP may end a rounding step outside its constraints
+        return np.concatenate([1.0 - r, 1.0 + r]) - 1e-7
+
+    out = []
+    for c in np.atleast_2d(np.asarray(directions, float)):
+        res = minimize(
+            lambda x, c=c: -float(c @ x) * 1e3,
+            x0,
+            jac=lambda x, c=c: -c * 1e3,
+            constraints=[{"type": "ineq", "fun": margins}],
+            method="SLSQP",
+            options={"maxiter": max_iter, "ftol": 1e-12},
+        )
+        x = res.x
+        if np.all(np.isfinite(x)) and bounds.is_consistent(chart.pose(x)):
+            out.append(x)
+    return np.array(out).reshape(-1, n)
