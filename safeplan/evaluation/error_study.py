@@ -109,7 +109,11 @@ def error_trial(p: dict) -> dict:
     feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
     out = {k: p[k] for k in ("object", "features", "error_mm", "seed")}
     try:
-        pb = compute_pose_bounds(feats, length_scale=float(shape.radius_m))
+        # the study measures the report's first-order polytope (its coverage is the
+        # question); the guaranteed one is checked in tests/test_enclosure.py
+        pb = compute_pose_bounds(
+            feats, length_scale=float(shape.radius_m), method=p.get("method", "first_order")
+        )
         P = pb.polytope
     except InconsistentDataError:
         out.update(empty=True, covered=False, covered_margin=False)
