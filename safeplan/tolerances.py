@@ -33,8 +33,6 @@ class Tolerances:
         enclosure_floor: smallest relative trust-region half-width.
         enclosure_iters: iteration cap of the trust-region search.
         enclosure_max_rotation: largest trust-region rotation (rad) before giving up.
-        enclosure_empty_tries: doublings of an empty trust region before calling the
-            data inconsistent.
         enclosure_strict: how far strictly inside its trust region the polytope must lie.
         enclosure_shrink: margin kept when the trust region is shrunk onto the polytope.
         enclosure_converged: relative shrink below which the search stops.
@@ -59,7 +57,6 @@ class Tolerances:
     enclosure_floor: float = 1e-12
     enclosure_iters: int = 30
     enclosure_max_rotation: float = 1.0
-    enclosure_empty_tries: int = 0
     enclosure_strict: float = 1e-6
     enclosure_shrink: float = 1e-3
     enclosure_converged: float = 1e-2

@@ -48,15 +48,12 @@ def guarantee_line(P) -> str:
     """One line saying which polytope this is."""
     if P.guarantee != "rigorous":
         return "pose bounds: first order (the report's linearisation; not guaranteed)"
-    h = np.sum(np.abs(P.trust_region), axis=1)
-    name = P.chart
-    rot = [2] if name == "se2" else [3, 4, 5]
-    lin = [k for k in range(P.n) if k not in rot]
+    from safeplan.pose.enclosure import describe_trust_region
+
     free = "" if P.bounded else ", in the slice orthogonal to the free directions"
     return (
         "pose bounds: guaranteed (every exactly consistent pose within the trust region "
-        f"+-{1e3 * float(np.max(h[lin])):.3g} mm / +-{float(np.degrees(np.max(h[rot]))):.3g} deg"
-        f"{free})"
+        f"{describe_trust_region(P.trust_region, P.chart)}{free})"
     )
 
 

@@ -20,10 +20,9 @@ import numpy as np
 from safeplan.errors import InvalidInputError
 from safeplan.pose.charts import Chart
 from safeplan.pose.features import FeatureBatch
-from safeplan.pose.polytope import RowTable
 from safeplan.tolerances import TOL
 
-__all__ = ["batch_constraints", "batch_rows", "gram_schmidt_normals", "pose_jacobians"]
+__all__ = ["batch_rows", "gram_schmidt_normals", "pose_jacobians"]
 
 
 def pose_jacobians(
@@ -103,29 +102,3 @@ def batch_rows(
     x_y = chart.coords(R_y, t_y)  # (k, n)
     Jj = np.stack([J[:, :, j] for j in range(m)], axis=1)  # (k, m, n)
     return N, np.sum(N * Jj, -1), x_y
-
-
-def batch_constraints(
-    batch: FeatureBatch, chart: Chart, R_y: np.ndarray, t_y: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, RowTable]:
-    """Rows of ``A x <= b`` contributed by the features of ``batch``.
-
-    Per feature, the m upper walls come first, then the m lower walls.
-
-    Raises:
-        InvalidInputError: a feature's Jacobian is singular (e.g. polar angles at the pole).
-    """
-    N, reach_unit, x_y = batch_rows(batch, chart, R_y, t_y)
-    m = N.shape[1]
-    centre = np.einsum("kmn,kn->km", N, x_y)
-    reach = reach_unit * batch.eps  # n_j . (eps_j J_j) > 0
-    A = np.concatenate([N, -N], axis=1).reshape(-1, chart.dim)
-    b = np.concatenate([centre + reach, -(centre - reach)], axis=1).reshape(-1)
-    k = batch.k
-    names = np.array(batch.model.sense)
-    origins = RowTable(
-        np.repeat(batch.indices, 2 * m),
-        np.tile(names, 2 * k),
-        np.tile(np.repeat([1, -1], m), k),
-    )
-    return A, b, origins

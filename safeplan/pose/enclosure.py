@@ -35,7 +35,7 @@ from safeplan.pose.polytope import PosePolytope, RowTable
 from safeplan.pose.taylor import Box
 from safeplan.tolerances import TOL
 
-__all__ = ["RowStack", "guaranteed_polytope", "stack_rows"]
+__all__ = ["RowStack", "describe_trust_region", "guaranteed_polytope", "stack_rows"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -343,7 +343,6 @@ def guaranteed_polytope(
     T = _initial_box(first_order, batches, chart, length_scale, F)
     best: _Try | None = None
     last: _Try | None = None
-    empties = 0
     for _ in range(TOL.enclosure_iters):
         box = Box(T, space)
         if box.rot_max > TOL.enclosure_max_rotation:
@@ -354,11 +353,8 @@ def guaranteed_polytope(
         reach = _reach_in_box(np.vstack([A, G]), np.concatenate([b0 + W, b_nom]), x_nom, T, F)
         last = _Try(T, W, reach, G, b_nom, kept)
         if reach is None:
-            empties += 1
-            if empties > TOL.enclosure_empty_tries:
-                break
-            T = 2.0 * T
-            continue
+            # no consistent pose in B; a larger box would only loosen the walls
+            break
         if np.all(reach <= 1.0 - TOL.enclosure_strict):
             best = last
             scale = reach * (1.0 + TOL.enclosure_shrink) + TOL.enclosure_floor
@@ -387,14 +383,16 @@ def guaranteed_polytope(
     )
 
 
-def _describe_box(T: np.ndarray, chart: Chart) -> str:
+def describe_trust_region(T: np.ndarray, chart_name: str) -> str:
+    """``+-X mm / +-Y deg``: the largest translation and rotation half-widths of a trust region."""
     h = np.sum(np.abs(T), axis=1)
-    rot = list(chart.angular_axes)
-    lin = [k for k in range(chart.dim) if k not in rot]
-    return (
-        f"+-{1e3 * float(np.max(h[lin])):.3g} mm / "
-        f"+-{float(np.degrees(np.max(h[rot]))):.3g} deg about the nominal pose"
-    )
+    rot = [2] if chart_name == "se2" else [3, 4, 5]
+    lin = [k for k in range(h.shape[0]) if k not in rot]
+    return f"+-{1e3 * float(np.max(h[lin])):.3g} mm / +-{float(np.degrees(np.max(h[rot]))):.3g} deg"
+
+
+def _describe_box(T: np.ndarray, chart: Chart) -> str:
+    return f"{describe_trust_region(T, chart.name)} about the nominal pose"
 
 
 def _not_closing(stack: RowStack, batches, chart: Chart, T: np.ndarray) -> EnclosureError:
