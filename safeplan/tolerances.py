@@ -36,7 +36,9 @@ class Tolerances:
         enclosure_strict: how far strictly inside its trust region the polytope must lie.
         enclosure_shrink: margin kept when the trust region is shrunk onto the polytope.
         enclosure_converged: relative shrink below which the search stops.
-        enclosure_grow: growth factor of a trust region the polytope touches.
+        enclosure_fit: margin added to the polytope's extents when the trust region grows.
+        enclosure_clip: how far past the trust region (in its half-widths) the
+            polytope's extents are measured.
     """
 
     zero: float = 1e-12
@@ -60,7 +62,8 @@ class Tolerances:
     enclosure_strict: float = 1e-6
     enclosure_shrink: float = 1e-3
     enclosure_converged: float = 1e-2
-    enclosure_grow: float = 1.5
+    enclosure_fit: float = 0.05
+    enclosure_clip: float = 4.0
 
 
 TOL = Tolerances()

@@ -212,12 +212,14 @@ def _slice_rows(A, b, x_nom, F):
 
 
 def _reach_in_box(
-    A: np.ndarray, b: np.ndarray, x_nom: np.ndarray, T: np.ndarray, F: np.ndarray
+    A: np.ndarray, b: np.ndarray, x_nom: np.ndarray, T: np.ndarray, F: np.ndarray, clip: float
 ) -> np.ndarray | None:
-    """(n,) ``max |u_k|`` over ``{A x <= b, x = x_nom + T u, |u| <= 1, F x = F x_nom}``.
+    """(n,) ``max |u_k|`` over ``{A x <= b, x = x_nom + T u, |u| <= clip, F x = F x_nom}``.
 
-    Returns None when that set is empty: an "infeasible" status is only believed
-    after a phase-one LP finds a positive least violation.
+    ``clip >= 1`` keeps the LPs bounded while showing how far past the box
+    ``|u| <= 1`` the polytope reaches. Returns None when that set is empty: an
+    "infeasible" status is only believed after a phase-one LP finds a positive
+    least violation.
     """
     from safeplan.adapters.highs_ import ReusableLP
 
@@ -225,7 +227,7 @@ def _reach_in_box(
     n = A.shape[1]
     Ab, bb = _slice_rows(A, b, x_nom, F)
     Ab = np.vstack([Ab, Ti, -Ti])
-    bb = np.concatenate([bb, 1.0 + Ti @ x_nom, 1.0 - Ti @ x_nom])
+    bb = np.concatenate([bb, clip + Ti @ x_nom, clip - Ti @ x_nom])
     lp = ReusableLP(Ab, bb)
     reach = np.empty(n)
     for k in range(n):
@@ -235,7 +237,7 @@ def _reach_in_box(
             if ans.status == "infeasible" and _least_violation(Ab, bb) > 0.0:
                 return None
             if ans.status != "optimal":
-                best = 1.0  # no answer: treat as touching the box
+                best = clip  # no answer: treat as reaching the clip
                 continue
             best = max(best, ans.value - sign * float(Ti[k] @ x_nom))
         reach[k] = best
@@ -343,6 +345,9 @@ def guaranteed_polytope(
     T = _initial_box(first_order, batches, chart, length_scale, F)
     best: _Try | None = None
     last: _Try | None = None
+    # Fixed-point search: B <- (1 + fit) bbox(P(B)). Larger boxes only loosen the
+    # walls, so from a box hugging the first-order polytope the sequence climbs to
+    # the smallest box that holds its own widened polytope, then shrinks onto it.
     for _ in range(TOL.enclosure_iters):
         box = Box(T, space)
         if box.rot_max > TOL.enclosure_max_rotation:
@@ -350,22 +355,26 @@ def guaranteed_polytope(
         sur = surrogates(stack, batches, chart, box)
         W = widening(stack, batches, chart, box, sur)
         G, b_nom, kept = nominal_rows(stack, sur, x_nom, F)
-        reach = _reach_in_box(np.vstack([A, G]), np.concatenate([b0 + W, b_nom]), x_nom, T, F)
+        reach = _reach_in_box(
+            np.vstack([A, G]), np.concatenate([b0 + W, b_nom]), x_nom, T, F, TOL.enclosure_clip
+        )
         last = _Try(T, W, reach, G, b_nom, kept)
         if reach is None:
             # no consistent pose in B; a larger box would only loosen the walls
             break
-        if np.all(reach <= 1.0 - TOL.enclosure_strict):
+        inside = bool(np.all(reach <= 1.0 - TOL.enclosure_strict))
+        if inside:
             best = last
-            scale = reach * (1.0 + TOL.enclosure_shrink) + TOL.enclosure_floor
-            if np.all(scale >= 1.0 - TOL.enclosure_converged):
+            if np.all(reach >= 1.0 - TOL.enclosure_converged):
                 break
-            T = T * np.minimum(scale, 1.0)[None, :]
-            continue
-        if best is not None:
-            break
-        touching = reach > 1.0 - TOL.enclosure_strict
-        T = T * np.where(touching, TOL.enclosure_grow * np.maximum(reach, 1.0), 1.0)[None, :]
+        elif best is not None:
+            break  # the last shrink went too far: keep the box before it
+        fit = TOL.enclosure_shrink if inside else TOL.enclosure_fit
+        scale = reach * (1.0 + fit) + TOL.enclosure_floor
+        if not inside:
+            # past the clip the reach is unknown: grow those axes by the clip
+            scale = np.where(reach >= TOL.enclosure_clip, TOL.enclosure_clip, scale)
+        T = T * scale[None, :]
     if best is None:
         if last is not None and last.reach is None:
             raise _inconsistent(last.T, chart)
