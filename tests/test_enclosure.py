@@ -99,6 +99,81 @@ def test_every_exactly_consistent_pose_lies_in_the_guaranteed_polytope(kinds, er
         assert refused == 0
 
 
+def _object(kind: str, rng):
+    """(shape, vertices, faces or None) of a seeded test object."""
+    import trimesh
+
+    from safeplan.geometry.shapes import Mesh
+    from safeplan.pose.synthetic import l_bracket_mesh
+
+    if kind == "rod":  # a long thin part: the rotation terms are large
+        size = np.array([0.6, 0.02, 0.02])
+        return BoxShape(tuple(size)), np.array(list(product(*[(-h, h) for h in size / 2]))), None
+    if kind == "cylinder":
+        m = trimesh.creation.cylinder(
+            radius=float(rng.uniform(0.02, 0.1)), height=float(rng.uniform(0.05, 0.3)), sections=12
+        )
+        return Mesh(m.vertices, m.faces, source="faceted cylinder"), m.vertices, m.faces
+    V, F = l_bracket_mesh()
+    V = V * float(rng.uniform(0.5, 2.0))
+    return Mesh(V, F, source="L-bracket"), V, F
+
+
+EDGE_OF_BOUNDS = 1.0 - 1e-9  # errors drawn up to the bounds themselves
+
+
+@pytest.mark.parametrize("fill", [0.95, EDGE_OF_BOUNDS], ids=["inside", "edges"])
+@pytest.mark.parametrize("err_mm", [1.0, 3.0, 10.0])
+@pytest.mark.parametrize("obj", ["rod", "cylinder", "bracket"])
+def test_exactly_consistent_poses_of_other_parts_stay_inside(obj, err_mm, fill):
+    from safeplan.pose.synthetic import polyhedron_features
+
+    rng = np.random.default_rng(int(10 * err_mm) + 7 * len(obj) + int(fill > 0.99))
+    closed = 0
+    for kinds in FEATURE_SETS.values():
+        shape, V, Fc = _object(obj, rng)
+        pose = random_pose(rng)
+        args = (pose, kinds, err_mm * 1e-3, np.radians(err_mm / 2), fill)
+        if Fc is None:
+            specs = box_features(rng, np.ptp(V, axis=0), *args)
+        else:
+            specs = polyhedron_features(rng, V, Fc, *args)
+        feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+        pb = compute_pose_bounds(feats, length_scale=float(shape.radius_m))
+        try:
+            P = pb.polytope
+        except EnclosureError as exc:
+            assert "do not close" in str(exc)
+            continue
+        X = _consistent_points(pb, pose, rng)
+        assert len(X) > 20
+        assert np.all(_outside(P, X) <= 0.0), "an exactly consistent pose lies outside"
+        model = MarginModel.build(P, shape, pb.nominal.rotation)
+        D = np.vstack([np.eye(3), -np.eye(3), rng.normal(size=(30, 3))])
+        D /= np.linalg.norm(D, axis=1, keepdims=True)
+        bound = model.nominal_support(D) + pb.nominal.position @ D.T + model.margin(D).margin_m
+        R, t = pb.chart("local").poses(X)
+        posed = np.einsum("kij,vj->kvi", R, V) + t[:, None, :]
+        reach = np.max(posed @ D.T, axis=1)
+        assert np.all(reach <= bound + ROUND)
+        closed += 1
+    if err_mm <= 1.0:
+        assert closed >= 3  # the guarantee is not bought by refusing
+
+
+def test_tiny_tilt_bounds_make_the_two_polytopes_coincide():
+    # with the rotation pinned by the data only the translations are uncertain, the
+    # map is affine in them and nothing is left for the remainders to widen
+    rng = np.random.default_rng(3)
+    pose = random_pose(rng)
+    specs = box_features(rng, (0.1, 0.08, 0.05), pose, ["face"] * 6, 1e-3, 1e-9)
+    pb = compute_pose_bounds([Feature.from_dict(s, i) for i, s in enumerate(specs)])
+    e, e1 = pb.polytope.extents(), pb.first_order_polytope.extents()
+    assert np.all(np.abs(e - e1)[:3] <= 1e-8 * np.max(np.abs(e1[:3])))
+    assert np.all(np.abs(e - e1)[3:] <= 1e-6 * 1e-9)
+    assert np.max(pb.polytope.widening) <= 1e-8 * 1e-3
+
+
 def test_first_order_polytope_lies_inside_the_guaranteed_one():
     for seed in range(5):
         _, pb, _ = _case(seed, FEATURE_SETS["faces+edges"], 3.0)
@@ -237,6 +312,55 @@ def test_check_refuses_a_plate_just_beyond_the_first_order_margin(err_mm):
     m = MarginModel.build(rig.polytope, shape, rig.nominal.rotation)
     report = check_clearance(m, rig.nominal.homogeneous(), scene)
     assert not report.safe
+
+
+def test_check_refuses_a_rod_whose_exact_pose_reaches_past_the_first_order_margin():
+    # a 0.6 m rod at the default 1 mm / 0.5 deg: long parts amplify the rotation terms
+    from safeplan.adapters import fcl_
+    from safeplan.margins.margin import fibonacci_directions
+
+    size = np.array([0.6, 0.02, 0.02])
+    shape = BoxShape(tuple(size))
+    corners = np.array(list(product(*[(-h, h) for h in size / 2])))
+    D = fibonacci_directions(400)
+    found = None
+    for seed in range(8):
+        rng = np.random.default_rng(seed)
+        pose = random_pose(rng)
+        kinds = ["face"] * 3 + ["edge"] * 3
+        specs = box_features(rng, size, pose, kinds, 1e-3, np.radians(0.5), EDGE_OF_BOUNDS)
+        feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+        first = compute_pose_bounds(feats, method="first_order")
+        m1 = MarginModel.build(first.polytope, shape, first.nominal.rotation)
+        bound = m1.nominal_support(D) + D @ first.nominal.position + m1.margin(D).margin_m
+        X = _consistent_points(first, pose, rng, n_dirs=20)
+        R, t = first.chart("local").poses(X)
+        reach = np.max(np.einsum("kij,vj->kvi", R, corners) @ D.T, axis=1) + t @ D.T
+        k, j = np.unravel_index(np.argmax(reach - bound), reach.shape)
+        if reach[k, j] - bound[j] > 1e-6:
+            found = feats, first, m1, R[k], t[k], D[j], bound[j], reach[k, j]
+            break
+    assert found is not None, "no exactly consistent pose beyond the first-order margin"
+    feats, first, m1, Rk, tk, d, b1, r = found
+    # a plate whose face lies half-way between the first-order reach and the exact one
+    tip = (corners @ Rk.T + tk)[np.argmax(corners @ Rk.T @ d)]
+    frame = np.linalg.qr(np.column_stack([d, np.eye(3)]))[0][:, :3]
+    frame = frame[:, [1, 2, 0]] * np.sign(frame[:, 0] @ d)
+    if np.linalg.det(frame) < 0:
+        frame[:, 0] *= -1
+    T = np.eye(4)
+    T[:3, :3] = frame
+    T[:3, 3] = tip + d * (0.005 - (tip @ d - b1) + 0.5 * (r - b1))
+    plate = BoxShape((0.1, 0.1, 0.01))
+    scene = Scene((Obstacle("plate", ((plate, T),)),), frame="tool0")
+    assert check_clearance(m1, first.nominal.homogeneous(), scene).safe  # the wrong SAFE
+    Tk = np.eye(4)
+    Tk[:3, :3], Tk[:3, 3] = Rk, tk
+    rod = fcl_.collision_object(shape.fcl_geometry(), Tk)
+    assert fcl_.signed_distance(rod, fcl_.collision_object(plate.fcl_geometry(), T)) < 0.0
+    rig = compute_pose_bounds(feats)
+    m = MarginModel.build(rig.polytope, shape, rig.nominal.rotation)
+    assert not check_clearance(m, rig.nominal.homogeneous(), scene).safe
 
 
 def test_bounds_that_cannot_close_say_so_and_exit_3(tmp_path, capsys):

@@ -116,23 +116,41 @@ def extreme_consistent_poses(
     chart = bounds.chart("se2" if bounds.space == "se2" else "local")
     n = chart.dim
     x0 = chart.x_nominal if start is None else np.asarray(start, float)
+    scale = _search_scale(bounds, chart)
 
-    def margins(x: np.ndarray) -> np.ndarray:
-        r = np.concatenate(bounds.residuals(chart.pose(x)))
+    def margins(u: np.ndarray) -> np.ndarray:
+        r = np.concatenate(bounds.residuals(chart.pose(x0 + scale * u)))
         # a hair inside: SLSQP may end a rounding step outside its constraints
         return np.concatenate([1.0 - r, 1.0 + r]) - 1e-7
 
     out = []
     for c in np.atleast_2d(np.asarray(directions, float)):
+        # the search runs in units of the polytope's half-widths, with an O(1) objective
+        cs = c * scale
+        cs = cs / max(float(np.linalg.norm(cs)), 1e-300)
         res = minimize(
-            lambda x, c=c: -float(c @ x) * 1e3,
-            x0,
-            jac=lambda x, c=c: -c * 1e3,
+            lambda u, cs=cs: -float(cs @ u),
+            np.zeros(n),
+            jac=lambda u, cs=cs: -cs,
             constraints=[{"type": "ineq", "fun": margins}],
             method="SLSQP",
             options={"maxiter": max_iter, "ftol": 1e-12},
         )
-        x = res.x
+        x = x0 + scale * res.x
         if np.all(np.isfinite(x)) and bounds.is_consistent(chart.pose(x)):
             out.append(x)
     return np.array(out).reshape(-1, n)
+
+
+def _search_scale(bounds, chart) -> np.ndarray:
+    """(n,) per-axis search units: the first-order polytope's half-widths where finite."""
+    from safeplan.errors import SafeplanError
+
+    default = np.where(np.isin(np.arange(chart.dim), chart.angular_axes), 1e-2, 1e-3)
+    try:
+        ext = bounds.first_order_polytope.extents()
+        half = 0.5 * (ext[:, 1] - ext[:, 0])
+    except SafeplanError:
+        return default
+    ok = np.isfinite(half) & (half > 0.0)
+    return np.where(ok, half, default)
