@@ -68,3 +68,24 @@ def test_empty_polytope_is_inconsistent_not_a_number():
         P.extent([1, 0])
     with pytest.raises(InconsistentDataError):
         P.support(np.eye(2))
+
+
+def test_an_lp_that_highs_dual_simplex_fails_is_solved_by_a_fallback():
+    # a well-posed pose LP on which HiGHS' default run ends in "not set" (a solver
+    # error, no proof of anything): it must be answered, never taken as unbounded
+    import json
+    from pathlib import Path
+
+    from scipy.optimize import linprog
+
+    from safeplan.adapters.highs_ import ReusableLP
+
+    doc = json.loads((Path(__file__).parent / "data" / "pose" / "highs_not_set.json").read_text())
+    A, b = np.array(doc["A"]), np.array(doc["b"])
+    c = -np.eye(6)[0]
+    ans = ReusableLP(A, b).maximize(c)
+    ref = linprog(-c, A_ub=A, b_ub=b, bounds=[(None, None)] * 6, method="highs")
+    assert ans.status == "optimal"
+    assert ans.value == pytest.approx(-ref.fun, rel=1e-9)
+    P = PosePolytope(A, b, np.zeros(6), "local")
+    assert np.all(np.isfinite(P.extents()))

@@ -37,6 +37,10 @@ def _new_highs() -> highspy.Highs:
     return h
 
 
+#: option sets of the fresh solvers tried when a run ends without a proof
+_FALLBACKS = ({"presolve": "on"}, {"simplex_strategy": 4}, {"solver": "ipm"})
+
+
 @dataclass(frozen=True)
 class LPAnswer:
     """Result of one LP maximisation.
@@ -70,13 +74,6 @@ class ReusableLP:
         inf = highspy.kHighsInf
         lo = np.full(n, -inf) if lower is None else np.asarray(lower, float)
         hi = np.full(n, inf) if upper is None else np.asarray(upper, float)
-        h = _new_highs()
-        h.setOptionValue("output_flag", False)
-        h.setOptionValue("threads", 1)
-        h.setOptionValue("presolve", "off")
-        # pose-space numbers are ~1e-3 (m, rad): the default 1e-7 feasibility slack is too loose
-        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
         lp = highspy.HighsLp()
         lp.num_col_ = n
         lp.num_row_ = m
@@ -97,15 +94,47 @@ class ReusableLP:
         lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         lp.sense_ = highspy.ObjSense.kMaximize
-        h.passModel(lp)
-        self._h = h
+        self._lp = lp
+        self._h = self._solver({})
         self._idx = np.arange(n, dtype=np.int32)
 
+    def _solver(self, options: dict) -> highspy.Highs:
+        """A HiGHS instance holding the model, every option set before its first run."""
+        h = _new_highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", 1)
+        h.setOptionValue("presolve", "off")
+        # pose-space numbers are ~1e-3 (m, rad): the default 1e-7 feasibility slack is too loose
+        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
+        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        for key, value in options.items():
+            h.setOptionValue(key, value)
+        h.passModel(self._lp)
+        return h
+
     def maximize(self, c: np.ndarray) -> LPAnswer:
-        """Maximise ``c . x``; the status says whether the value means anything."""
+        """Maximise ``c . x``; the status says whether the value means anything.
+
+        A run that ends without a proof (HiGHS' "not set" after a solver error, seen
+        on some well-posed pose LPs with the default dual simplex) is solved again by
+        fresh instances with other strategies (presolve, primal simplex, interior
+        point); only if all of them fail is "unknown" returned.
+        """
+        c = np.asarray(c, dtype=float)
         h = self._h
-        h.changeColsCost(self.n, self._idx, np.asarray(c, dtype=float))
+        h.changeColsCost(self.n, self._idx, c)
         h.run()
+        answer = self._answer(h)
+        for options in _FALLBACKS:
+            if answer.status != "unknown":
+                break
+            spare = self._solver(options)
+            spare.changeColsCost(self.n, self._idx, c)
+            spare.run()
+            answer = self._answer(spare)
+        return answer
+
+    def _answer(self, h: highspy.Highs) -> LPAnswer:
         st = h.getModelStatus()
         M = highspy.HighsModelStatus
         if st == M.kOptimal:
