@@ -12,9 +12,15 @@
    on the same polytope in the same run. The linprog loop is timed on a subset of the
    directions and extrapolated linearly to 10,000 (the report says so); the answers
    are compared on that subset.
+3. Build time of the guaranteed polytope against the first-order one in the same run:
+   ``compute_pose_bounds(features, method=...).polytope`` end to end for
+   ``method="rigorous"`` (the default, ``enclosure.guaranteed_polytope``) and
+   ``method="first_order"`` on the same features (seeded ``box_features`` as in 1)
+   at 10, 100 and 1000 features, the two methods timed alternately.
 
 Targets: <= 30 us per feature at 1000 features; batch support >= 300x faster than the
-linprog loop with answers equal to 1e-9.
+linprog loop with answers equal to 1e-9; guaranteed build at most 3x the first-order
+build at 10, 100 and 1000 features.
 
 Run: ``python bench/bench_polytope.py`` (about a minute) or ``--quick`` (a few seconds).
 Timings are best-of-``repeat`` wall-clock times on this machine; treat them as orders
@@ -43,6 +49,7 @@ SIZE_M = (0.12, 0.08, 0.05)
 PER_FEATURE_TARGET_US = 30.0
 RATIO_TARGET = 300.0
 DIFF_TARGET = 1e-9
+METHOD_RATIO_TARGET = 3.0
 
 
 def best_of(fn: Callable[[], object], repeat: int) -> float:
@@ -226,6 +233,37 @@ def bench_support_large(n_features: int, n_queries: int, n_sub: int) -> dict:
     }
 
 
+def bench_methods(n_features: int, repeat: int) -> dict:
+    """End-to-end build of the guaranteed and the first-order polytope on the same features.
+
+    Args:
+        n_features: number of sensed features of the box.
+        repeat: runs of each method; the two methods alternate so that both see the
+            same machine state.
+
+    Returns:
+        The polytope sizes and the best times (seconds) of both methods.
+    """
+    specs = box_specs(n_features, seed=n_features)
+    feats = [Feature.from_dict(s, i) for i, s in enumerate(specs)]
+
+    def build(method: str) -> PosePolytope:
+        return compute_pose_bounds(feats, method=method).polytope
+
+    sizes = {m: build(m).m for m in ("rigorous", "first_order")}  # warm-up
+    best = dict.fromkeys(sizes, np.inf)
+    for _ in range(repeat):
+        for method in best:
+            best[method] = min(best[method], best_of(lambda m=method: build(m), 1))
+    return {
+        "n": n_features,
+        "rows_rigorous": sizes["rigorous"],
+        "rows_first_order": sizes["first_order"],
+        "t_rigorous": best["rigorous"],
+        "t_first_order": best["first_order"],
+    }
+
+
 def _ok(flag: bool) -> str:
     return "yes" if flag else "**no**"
 
@@ -321,6 +359,32 @@ def main(argv: list[str] | None = None) -> int:
             f"| {r['t_auto'] * 1e3:.0f} ms (+ set-up {r['t_setup'] * 1e3:.0f} ms) "
             f"| {r['t_lp'] / r['t_auto']:.0f}x | {r['diff_auto']:.1e} |"
         )
+    print()
+
+    print(f"## Guaranteed against first-order build (best of {repeat}, milliseconds)")
+    print()
+    print(
+        "| features | rows rigorous | rows first-order | rigorous | first-order "
+        f"| ratio | target <= {METHOD_RATIO_TARGET:g}x |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|:---:|")
+    all_ok = True
+    for n in (10, 100, 1000):
+        r = bench_methods(n, repeat)
+        ratio = r["t_rigorous"] / r["t_first_order"]
+        all_ok &= ratio <= METHOD_RATIO_TARGET
+        print(
+            f"| {n} | {r['rows_rigorous']} | {r['rows_first_order']} "
+            f"| {r['t_rigorous'] * 1e3:.2f} | {r['t_first_order'] * 1e3:.2f} | {ratio:.2f}x "
+            f"| {_ok(ratio <= METHOD_RATIO_TARGET)} |"
+        )
+    print()
+    print(
+        "Both = compute_pose_bounds(features, method=...).polytope on validated features, "
+        "the methods timed alternately in this run. "
+        f"Target: rigorous <= {METHOD_RATIO_TARGET:g}x first-order at 10, 100 and 1000 "
+        f"features: {_ok(all_ok)}."
+    )
     return 0
 
 

@@ -18,6 +18,15 @@ makes the affine mismatch smallest). The interval, widened to contain
 inside. ``B`` is grown or shrunk until the widened polytope ``P(B)`` lies strictly
 inside ``B``; then no consistent pose lies on the boundary of ``B``, so every
 connected set of consistent poses that meets ``B`` lies inside ``P(B)``.
+
+The extents the search needs (``max +-u_k`` over ``P(B)`` in box coordinates) are
+optima of LPs over thousands of rows of which a few dozen matter. Each is the
+optimum over every row, found the cheapest way that proves it: from the constraints
+active in the previous iteration when they still carry an optimality proof (a
+feasible vertex with nonnegative multipliers), else by row generation (an LP over
+a subset of the rows, grown until its maximiser satisfies every row), else by the
+LP over every row. An empty set is only ever declared by the LP over every row and
+its phase-one proof.
 """
 
 from __future__ import annotations
@@ -204,6 +213,25 @@ class _Try:
     kept: np.ndarray | None = None
 
 
+#: wall pairs up to which the slab basis measures the polytope's extent along each
+_SLAB_EXACT_ROWS = 100
+#: rows of the first subset per direction (the first walls its ray meets)
+_ROWGEN_SEED = 6
+#: violated rows added to the subset per unverified direction and round
+_ROWGEN_ADD = 6
+#: rounds of row generation before the full LP is asked instead
+_ROWGEN_ROUNDS = 25
+#: violation (relative to 1 + |b|, rows of unit norm) accepted outside the subset
+_ROWGEN_SLACK = 1e-12
+#: rows shorter than this (relative to the longest) send the LPs to the full row set
+_ROWGEN_MIN_NORM = 1e-6
+#: artificial bounds of the first-order extents (units of the typical wall distance)
+_ROWGEN_FREE_BOUND = 1e6
+#: smallest singular value of the first-order rows, relative to max(largest, 1), for
+#: which they are clearly of full rank (PosePolytope.free_directions: TOL.null_space)
+_FULL_RANK = 1e3 * TOL.null_space
+
+
 def _slice_rows(A, b, x_nom, F):
     """Append ``F x = F x_nom`` (the slice orthogonal to the free directions) as two rows each."""
     if not F.shape[0]:
@@ -212,7 +240,13 @@ def _slice_rows(A, b, x_nom, F):
 
 
 def _reach_in_box(
-    A: np.ndarray, b: np.ndarray, x_nom: np.ndarray, T: np.ndarray, F: np.ndarray, clip: float
+    A: np.ndarray,
+    b: np.ndarray,
+    x_nom: np.ndarray,
+    T: np.ndarray,
+    F: np.ndarray,
+    clip: float,
+    hints: list | None = None,
 ) -> np.ndarray | None:
     """(n,) ``max |u_k|`` over ``{A x <= b, x = x_nom + T u, |u| <= clip, F x = F x_nom}``.
 
@@ -220,7 +254,40 @@ def _reach_in_box(
     ``|u| <= 1`` the polytope reaches. Returns None when that set is empty: an
     "infeasible" status is only believed after a phase-one LP finds a positive
     least violation.
+
+    The LPs are solved in ``u`` (:func:`_axis_maxima`; ``hints``: its active sets,
+    rows numbered from the ``2k`` slice rows, then ``A``); a direction whose answer
+    does not verify is solved over every row (:func:`_reach_full`).
     """
+    n = A.shape[1]
+    FT = F @ T  # the slice F x = F x_nom is F T u = 0
+    rows = _unit_rows(
+        np.vstack([FT, -FT, A @ T]), np.concatenate([np.zeros(2 * F.shape[0]), b - A @ x_nom])
+    )
+    if rows is None:  # a row of (almost) no extent in u: leave it to the full LP
+        return _reach_full(A, b, x_nom, T, F, clip, np.arange(n))
+    values, _ = _axis_maxima(rows[0], rows[1], clip, 2 * F.shape[0], hints)
+    values = np.maximum(values[:n], values[n:])  # nan stays nan
+    reach = np.maximum(values, 0.0)
+    todo = np.nonzero(np.isnan(values))[0]
+    if todo.size:
+        rest = _reach_full(A, b, x_nom, T, F, clip, todo)
+        if rest is None:
+            return None
+        reach[todo] = rest[todo]
+    return reach
+
+
+def _reach_full(
+    A: np.ndarray,
+    b: np.ndarray,
+    x_nom: np.ndarray,
+    T: np.ndarray,
+    F: np.ndarray,
+    clip: float,
+    axes: np.ndarray,
+) -> np.ndarray | None:
+    """:func:`_reach_in_box` on the axes ``axes`` by LPs over every row (others: nan)."""
     from safeplan.adapters.highs_ import ReusableLP
 
     Ti = np.linalg.inv(T)
@@ -229,8 +296,8 @@ def _reach_in_box(
     Ab = np.vstack([Ab, Ti, -Ti])
     bb = np.concatenate([bb, clip + Ti @ x_nom, clip - Ti @ x_nom])
     lp = ReusableLP(Ab, bb)
-    reach = np.empty(n)
-    for k in range(n):
+    reach = np.full(n, np.nan)
+    for k in axes:
         best = 0.0
         for sign in (1.0, -1.0):
             ans = lp.maximize(sign * Ti[k])
@@ -242,6 +309,229 @@ def _reach_in_box(
             best = max(best, ans.value - sign * float(Ti[k] @ x_nom))
         reach[k] = best
     return reach
+
+
+def _unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """``A x <= b`` with every row scaled to unit norm.
+
+    None when a row is tiny against the largest (``_ROWGEN_MIN_NORM``): such a row
+    (a rounding residue of the free-direction projection, say) is all but ignored by
+    the LP tolerances in its own scale, and made unit it would become a real wall.
+    """
+    norms = np.sqrt(np.einsum("ij,ij->i", A, A))
+    if not (norms.size and np.all(np.isfinite(b)) and np.all(np.isfinite(norms))):
+        return None
+    if not np.all(norms > _ROWGEN_MIN_NORM * float(np.max(norms))):
+        return None
+    return A / norms[:, None], b / norms
+
+
+def _axis_maxima(
+    A: np.ndarray,
+    b: np.ndarray,
+    bound: float,
+    n_always: int = 0,
+    hints: list | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``max u_k`` and ``max -u_k`` over ``{A u <= b, |u| <= bound}``, by certificates and rows.
+
+    A direction with a hint (the constraints active at an earlier maximiser) is
+    first tried by :func:`_certify`: the vertex of those constraints, kept when it
+    is feasible and their multipliers are dual feasible (an optimality proof). The
+    others are LPs over a subset of the rows: at first, per direction, the rows the
+    ray from ``u = 0`` along it meets first, the hinted rows and the ``n_always``
+    leading rows; then, while the optimum violates rows outside the subset, the
+    most violated of them are added. The subset LP is a relaxation of the full one,
+    so its maximum is never below the full maximum; once its maximiser satisfies
+    every row (to ``_ROWGEN_SLACK``) it is a maximiser of the full LP, and only then
+    is the answer kept. Either way the answer is the full LP's (up to tolerances).
+
+    Args:
+        A: (m, n) rows of unit norm.
+        b: (m,) right-hand sides.
+        bound: ``|u_k| <= bound`` (column bounds).
+        n_always: the leading rows that every subset holds.
+        hints: per direction (2n), the active constraints found before (row indices;
+            ``-1 - j`` codes ``u_j <= bound`` and ``-1 - n - j`` codes ``-u_j <= bound``),
+            a list of such candidate sets, or None; replaced in place by the sets
+            active at the new maximisers.
+
+    Returns:
+        (2n,) the maxima of ``u_0 .. u_{n-1}`` then of ``-u_0 .. -u_{n-1}``, nan where
+        no verified optimum was found (an LP not optimal, or too many rounds); and the
+        (2n, n) maximisers.
+    """
+    from safeplan.adapters.highs_ import ReusableLP
+
+    m, n = A.shape
+    C = np.vstack([np.eye(n), -np.eye(n)])
+    slack = _ROWGEN_SLACK * (1.0 + np.abs(b))
+    values = np.full(2 * n, np.nan)
+    X = np.full((2 * n, n), np.nan)
+    old = list(hints) if hints is not None and len(hints) == 2 * n else [None] * (2 * n)
+    old = [[] if h is None else list(h) if isinstance(h, (list, tuple)) else [h] for h in old]
+    active: list = [None] * (2 * n)
+    for j in range(max((len(h) for h in old), default=0)):  # the j-th candidate of each
+        ks = [k for k in range(2 * n) if active[k] is None and len(old[k]) > j]
+        square = [k for k in ks if old[k][j].shape == (n,)]
+        got = _certify_square(A, b, slack, bound, C[square], [old[k][j] for k in square])
+        if got is not None:
+            ok, val, U = got
+            for i in np.nonzero(ok)[0]:
+                k = square[i]
+                values[k], X[k], active[k] = val[i], U[i], old[k][j]
+            ks = [k for k in ks if active[k] is None and k not in square]
+        for k in ks:  # degenerate sets, or a singular one in the batch
+            one = _certify(A, b, slack, bound, C[k], old[k][j])
+            if one is not None:
+                values[k], X[k], active[k] = one
+    pending = [k for k in range(2 * n) if active[k] is None]
+    if pending:
+        chosen = np.zeros(m, dtype=bool)
+        chosen[:n_always] = True
+        for h in (h for hs in old for h in hs):
+            chosen[h[(h >= 0) & (h < m)]] = True
+        # first walls on each ray u = s c: smallest b_i / (a_i . c) with a_i . c > 0
+        AC = np.hstack([A, -A])[:, pending]  # a_i . c for the directions c = +-e_k
+        hit = np.full(AC.shape, np.inf)
+        np.divide(b[:, None], AC, out=hit, where=AC > TOL.zero)
+        k_seed = min(_ROWGEN_SEED, m)
+        if k_seed:
+            first = np.argpartition(hit, k_seed - 1, axis=0)[:k_seed]
+            chosen[first[np.isfinite(np.take_along_axis(hit, first, axis=0))]] = True
+        lower, upper = np.full(n, -bound), np.full(n, bound)
+        for _ in range(_ROWGEN_ROUNDS):
+            idx = np.nonzero(chosen)[0]
+            lp = ReusableLP(A[idx], b[idx], lower, upper)
+            add = np.zeros(m, dtype=bool)
+            left = []
+            for k in pending:
+                ans = lp.maximize(C[k])
+                if ans.status != "optimal":
+                    continue  # left nan: the full LP decides
+                excess = A @ ans.x - b - slack
+                bad = np.nonzero((excess > 0.0) & ~chosen)[0]
+                if not bad.size:
+                    values[k], X[k] = ans.value, ans.x
+                    active[k] = _active_set(excess + slack, b, ans.x, bound)
+                    continue
+                if bad.size > _ROWGEN_ADD:
+                    bad = bad[np.argpartition(-excess[bad], _ROWGEN_ADD - 1)[:_ROWGEN_ADD]]
+                add[bad] = True
+                left.append(k)
+            if not left:
+                break
+            chosen |= add
+            pending = left
+    if hints is not None:
+        hints[:] = active
+    return values, X
+
+
+def _active_set(excess: np.ndarray, b: np.ndarray, u: np.ndarray, bound: float) -> np.ndarray:
+    """Constraints (coded as in :func:`_axis_maxima`) tight at ``u``: a hint, not a proof."""
+    n = u.shape[0]
+    tight = 1e3 * _ROWGEN_SLACK
+    rows = np.nonzero(excess >= -tight * (1.0 + np.abs(b)))[0]
+    hi = np.nonzero(u >= bound * (1.0 - tight))[0]
+    lo = np.nonzero(u <= -bound * (1.0 - tight))[0]
+    return np.concatenate([rows, -1 - hi, -1 - n - lo])
+
+
+def _certify(
+    A: np.ndarray,
+    b: np.ndarray,
+    slack: np.ndarray,
+    bound: float,
+    c: np.ndarray,
+    act: np.ndarray,
+) -> tuple[float, np.ndarray, np.ndarray] | None:
+    """``max c . u`` over ``{A u <= b, |u| <= bound}`` when the constraints ``act`` are optimal.
+
+    With ``N u <= r`` the constraints ``act``, ``u`` their vertex (``N u = r``) and
+    ``y >= 0`` multipliers with ``N^T y = c``: if ``u`` is feasible then every
+    feasible ``u'`` has ``c . u' = y . N u' <= y . r = c . u``, so ``u`` is a
+    maximiser (weak duality). Returns ``(c . u, u, act)``, or None when a check fails
+    (beyond ``slack`` for the rows, ``_ROWGEN_SLACK`` for the multipliers).
+    """
+    m, n = A.shape
+    rows = act[(act >= 0) & (act < m)]
+    code = -1 - act[(act < 0) & (act >= -2 * n)]
+    E = np.vstack([np.eye(n), -np.eye(n)])
+    N = np.vstack([A[rows], E[code]])
+    r = np.concatenate([b[rows], np.full(code.shape[0], bound)])
+    if N.shape[0] < 1:
+        return None
+    try:
+        if N.shape[0] == n:
+            y = np.linalg.solve(N.T, c)
+            u = np.linalg.solve(N, r)
+        else:  # a degenerate vertex (or a face): multipliers by nonnegative least squares
+            from scipy.optimize import nnls
+
+            y = nnls(N.T, c)[0]
+            u = np.linalg.lstsq(N, r, rcond=None)[0]
+    except (np.linalg.LinAlgError, RuntimeError, ValueError):
+        return None
+    if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):
+        return None
+    tol_y = _ROWGEN_SLACK * (1.0 + float(np.max(np.abs(y))))
+    if np.any(y < -tol_y) or np.max(np.abs(N.T @ y - c)) > tol_y:
+        return None  # not dual feasible
+    tight = np.concatenate([slack[rows], np.full(code.shape[0], _ROWGEN_SLACK * (1.0 + bound))])
+    on = y > tol_y
+    if np.any(np.abs(N[on] @ u - r[on]) > tight[on]):
+        return None  # not complementary
+    if np.any(A @ u - b > slack) or np.any(np.abs(u) > bound + _ROWGEN_SLACK * (1.0 + bound)):
+        return None  # not feasible
+    return float(c @ u), u, act
+
+
+def _certify_square(
+    A: np.ndarray,
+    b: np.ndarray,
+    slack: np.ndarray,
+    bound: float,
+    C: np.ndarray,
+    acts: list,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """:func:`_certify` for many directions ``C`` (K, n) at once, each with n constraints.
+
+    Returns which are proven, their maxima and maximisers; None when a set is
+    singular (then :func:`_certify` decides one by one).
+    """
+    m, n = A.shape
+    K = C.shape[0]
+    if not K:
+        return np.zeros(0, dtype=bool), np.zeros(0), np.zeros((0, n))
+    H = np.array(acts, dtype=np.int64).reshape(K, n)
+    valid = np.all((H < m) & (H >= -2 * n), axis=1)
+    idx = np.where(H >= 0, H, m - 1 - H)  # rows of [A; I; -I]
+    idx = np.where(valid[:, None], idx, 0)
+    ext = np.vstack([A, np.eye(n), -np.eye(n)])
+    N = ext[idx]  # (K, n, n)
+    r = np.concatenate([b, np.full(2 * n, bound)])[idx]
+    tight = np.concatenate([slack, np.full(2 * n, _ROWGEN_SLACK * (1.0 + bound))])[idx]
+    try:
+        y = np.linalg.solve(np.swapaxes(N, 1, 2), C[:, :, None])[:, :, 0]
+        U = np.linalg.solve(N, r[:, :, None])[:, :, 0]
+    except np.linalg.LinAlgError:
+        return None
+    with np.errstate(invalid="ignore", over="ignore"):
+        finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(U), axis=1)
+        tol_y = _ROWGEN_SLACK * (1.0 + np.max(np.abs(y), axis=1))
+        dual = np.all(y >= -tol_y[:, None], axis=1) & (
+            np.max(np.abs(np.einsum("kji,kj->ki", N, y) - C), axis=1) <= tol_y
+        )
+        on = y > tol_y[:, None]
+        resid = np.abs(np.einsum("kij,kj->ki", N, U) - r)
+        comp = np.all((resid <= tight) | ~on, axis=1)
+        excess = A @ np.ascontiguousarray(U.T) - (b + slack)[:, None]
+        primal = np.all(excess <= 0.0, axis=0) & np.all(
+            np.abs(U) <= bound + _ROWGEN_SLACK * (1.0 + bound), axis=1
+        )
+    ok = valid & finite & dual & comp & primal
+    return ok, np.einsum("ki,ki->k", C, U), U
 
 
 def _least_violation(A: np.ndarray, b: np.ndarray) -> float:
@@ -272,35 +562,40 @@ def _initial_box(
     chart: Chart,
     length_scale: float,
     F: np.ndarray,
+    side: np.ndarray | None = None,
+    hints: list | None = None,
+    T0: np.ndarray | None = None,
 ) -> np.ndarray:
     """A first trust region hugging the first-order polytope, else one from the bounds.
 
-    Rotations are taken about the centroid ``c`` of the sensed points rather than
-    the object origin: with ``u_t = dt + w x (c - t_nom)`` (the displacement of the
-    material point at ``c``) translation and rotation decouple, so a box in
-    ``(u_t, w)`` fits the polytope far better than one in ``(dt, w)``.
+    The box's axes are the columns of ``T0`` (default :func:`_centroid_basis`),
+    scaled to the polytope's extents along them.
+
+    ``side`` (the rows' +1 upper / -1 lower walls, :class:`RowStack`) lets the
+    extents be found by row generation (:func:`_first_order_reach`) when that
+    gives the answer of the LPs over every row; ``hints`` then receives its active
+    sets (:func:`_axis_maxima`).
     """
     n = chart.dim
     rot = list(chart.angular_axes)
-    c = np.mean(np.vstack([b.data["p"] for b in batches]), axis=0) - chart.nominal.position
-    Ti = np.eye(n)  # u = Ti xi
-    if chart.name == "se2":
-        Ti[:2, 2] = [-c[1], c[0]]
-    else:
-        Ti[:3, 3:] = -np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
-    T0 = np.linalg.inv(Ti)
-    try:
-        if not P1.is_empty:
-            C = np.vstack([Ti, -Ti])
-            if F.shape[0]:
-                C = C - (C @ F.T) @ F  # extents in the slice orthogonal to the free directions
-            s = P1.support(C, method="lp") - C @ P1.x_nominal
-            reach = np.maximum(s[:n], s[n:])
-            if np.all(np.isfinite(reach)):
-                reach = reach + TOL.enclosure_floor * (1.0 + np.max(reach))
-                return T0 * (1.25 * reach)[None, :]
-    except SafeplanError:  # empty or unbounded first-order polytope: start from the bounds
-        pass
+    T0 = _centroid_basis(batches, chart) if T0 is None else T0
+    Ti = np.linalg.inv(T0)  # u = Ti xi
+    reach = None
+    if side is not None and not F.shape[0]:
+        reach = _first_order_reach(P1, T0, side, hints)
+    if reach is None:
+        try:
+            if not P1.is_empty:
+                C = np.vstack([Ti, -Ti])
+                if F.shape[0]:
+                    C = C - (C @ F.T) @ F  # extents in the slice orthogonal to the free directions
+                s = P1.support(C, method="lp") - C @ P1.x_nominal
+                reach = np.maximum(s[:n], s[n:])
+        except SafeplanError:  # empty or unbounded first-order polytope: start from the bounds
+            reach = None
+    if reach is not None and np.all(np.isfinite(reach)):
+        reach = reach + TOL.enclosure_floor * (1.0 + np.max(reach))
+        return T0 * (1.25 * reach)[None, :]
     lin, ang = [], []
     for b in batches:
         for name, e in zip(b.model.sense, b.eps.T, strict=True):
@@ -310,6 +605,191 @@ def _initial_box(
     h = np.full(n, 4.0 * lin_m)
     h[rot] = 4.0 * ang_rad
     return T0 * h[None, :]
+
+
+def _centroid_basis(batches: Sequence[FeatureBatch], chart: Chart) -> np.ndarray:
+    """Box axes with rotations taken about the centroid ``c`` of the sensed points.
+
+    With ``u_t = dt + w x (c - t_nom)`` (the displacement of the material point at
+    ``c``) translation and rotation decouple, so a box in ``(u_t, w)`` fits the
+    polytope far better than one in ``(dt, w)`` about the object origin.
+    """
+    n = chart.dim
+    c = np.mean(np.vstack([b.data["p"] for b in batches]), axis=0) - chart.nominal.position
+    Ti = np.eye(n)  # u = Ti xi
+    if chart.name == "se2":
+        Ti[:2, 2] = [-c[1], c[0]]
+    else:
+        Ti[:3, 3:] = -np.array([[0.0, -c[2], c[1]], [c[2], 0.0, -c[0]], [-c[1], c[0], 0.0]])
+    return np.linalg.inv(Ti)
+
+
+def _slab_basis(
+    P1: PosePolytope, side: np.ndarray, T: np.ndarray | None
+) -> tuple[np.ndarray | None, bool]:
+    """Box axes cut by the n first-order slabs that enclose the smallest parallelepiped.
+
+    Each pair of opposite walls is a slab ``|a . xi| <= h`` about the nominal, ``h``
+    the polytope's extent along ``a``: from its vertices when it has few walls
+    (qhull, unchecked: the axes are a heuristic, the search proves the result),
+    else bounded by the wall distances and by the box ``T`` that holds it. The n
+    slabs of largest ``|det|`` of their rows ``a / h`` (chosen greedily by a
+    column-pivoted QR) bound a parallelepiped that holds the polytope and follows
+    its shape, whatever the coupling of its axes.
+
+    Returns:
+        The axes (None when the walls are not in opposite pairs, do not span the
+        space, or neither vertices nor ``T`` are at hand) and whether ``h`` came
+        from the vertices.
+    """
+    from scipy.linalg import qr
+
+    A, b, x0 = P1.A, P1.b, P1.x_nominal
+    n = A.shape[1]
+    if side.shape[0] != A.shape[0] or not np.array_equal(A[side > 0], -A[side < 0]):
+        return None, False
+    N = A[side > 0]
+    V = None
+    if N.shape[0] <= _SLAB_EXACT_ROWS:
+        try:
+            V = P1.unchecked_vertices()
+        except SafeplanError:
+            V = None
+    exact = V is not None and V.shape[0] > n
+    if exact:
+        s = (V - x0) @ N.T
+        h = np.maximum(np.abs(s.max(axis=0)), np.abs(s.min(axis=0)))
+    elif T is not None:
+        d = b - A @ x0
+        h = np.minimum(
+            np.maximum(np.abs(d[side > 0]), np.abs(d[side < 0])), np.sum(np.abs(N @ T), axis=1)
+        )
+    else:
+        return None, False
+    ok = h > 0.0
+    if np.count_nonzero(ok) < n:
+        return None, exact
+    M = N[ok] / h[ok, None]
+    _, R, piv = qr(M.T, mode="economic", pivoting=True)
+    diag = np.abs(np.diag(R))
+    if not diag[n - 1] > _FULL_RANK * max(float(diag[0]), 1.0):
+        return None, exact
+    return np.linalg.inv(M[piv[:n]]), exact
+
+
+def _first_order_reach(
+    P1: PosePolytope, T0: np.ndarray, side: np.ndarray, hints: list | None = None
+) -> np.ndarray | None:
+    """(n,) ``max |u_k|`` over the first-order polytope, ``x = x_nom + T0 u``, by row generation.
+
+    The answer of ``P1.support(+-T0^-1)`` (LPs over every row) when that is sure to
+    be an LP answer, else None (the caller asks ``P1``): every wall has its exact
+    opposite and ``A`` has clearly full rank (``P1`` has no free direction, which
+    ``support`` would refuse), every LP verifies (:func:`_axis_maxima`) with its
+    artificial bounds ``|v| < _ROWGEN_FREE_BOUND`` inactive (so they cut nothing
+    off), and the nominal pose or a maximiser lies in ``P1`` to well within the
+    Chebyshev test's slack (so ``P1.is_empty`` is False).
+    """
+    A, b, x0 = P1.A, P1.b, P1.x_nominal
+    n = A.shape[1]
+    if side.shape[0] != A.shape[0] or not np.array_equal(A[side > 0], -A[side < 0]):
+        return None
+    # singular values through the Gram matrix: its eigenvalues are good to ~1e-16 of
+    # the largest, which resolves s_min far above PosePolytope's TOL.null_space test
+    ev = np.linalg.eigvalsh(A.T @ A)
+    s_min, s_max = float(np.sqrt(max(ev[0], 0.0))), float(np.sqrt(max(ev[-1], 0.0)))
+    if not s_min > _FULL_RANK * max(s_max, 1.0):
+        return None
+    rows = _unit_rows(A @ T0, b - A @ x0)
+    if rows is None:
+        return None
+    scale = float(np.median(rows[1]))  # v = u / scale is of order one in the polytope
+    if not (np.isfinite(scale) and scale > 0.0):
+        return None
+    values, X = _axis_maxima(rows[0], rows[1] / scale, _ROWGEN_FREE_BOUND, 0, hints)
+    if np.any(np.isnan(values)) or np.max(np.abs(X)) >= 0.5 * _ROWGEN_FREE_BOUND:
+        return None
+    if not P1.contains(x0, tol=0.0):
+        # the Chebyshev radius is at least -(largest violation / row norm) of any point
+        x = x0 + T0 @ (scale * X[0])
+        worst = np.max((A @ x - b) / np.sqrt(np.einsum("ij,ij->i", A, A)))
+        if not worst <= 0.5 * TOL.lp_feasibility * (1.0 + float(np.max(np.abs(b)))):
+            return None
+    return scale * np.maximum(values[:n], values[n:])
+
+
+def _with_nominal_rows(hints: list, kept: np.ndarray, m_first: int) -> list:
+    """Hints of LPs over the first-order rows, for LPs over them and the nominal rows.
+
+    Each active set is offered as it is and with its walls replaced by their nominal
+    rows (row ``m_first + j`` of ``[A; G]`` belongs to first-order row ``kept[j]``).
+    """
+    pos = np.full(m_first, -1)
+    pos[kept] = np.arange(kept.shape[0])
+    out = []
+    for h in hints:
+        if h is None:
+            out.append(None)
+            continue
+        g = pos[h[(h >= 0) & (h < m_first)]]
+        out.append([h, np.concatenate([m_first + g[g >= 0], h[h < 0]])])
+    return out
+
+
+def _search(
+    stack: RowStack,
+    batches: Sequence[FeatureBatch],
+    chart: Chart,
+    A: np.ndarray,
+    b0: np.ndarray,
+    F: np.ndarray,
+    T: np.ndarray,
+    hints: list,
+) -> tuple[_Try | None, _Try | None]:
+    """The trust-region search from box ``T``: (the accepted try or None, the last try)."""
+    x_nom = chart.x_nominal
+    space = "se2" if chart.name == "se2" else "se3"
+    best: _Try | None = None
+    last: _Try | None = None
+    # Fixed-point search: B <- (1 + fit) bbox(P(B)). Larger boxes only loosen the
+    # walls, so from a box hugging the first-order polytope the sequence climbs to
+    # the smallest box that holds its own widened polytope, then shrinks onto it.
+    for _ in range(TOL.enclosure_iters):
+        box = Box(T, space)
+        if box.rot_max > TOL.enclosure_max_rotation:
+            break
+        sur = surrogates(stack, batches, chart, box)
+        W = widening(stack, batches, chart, box, sur)
+        G, b_nom, kept = nominal_rows(stack, sur, x_nom, F)
+        if last is None:  # hints of the first-order LPs: try the nominal rows of their walls
+            hints = _with_nominal_rows(hints, kept, A.shape[0])
+        reach = _reach_in_box(
+            np.vstack([A, G]),
+            np.concatenate([b0 + W, b_nom]),
+            x_nom,
+            T,
+            F,
+            TOL.enclosure_clip,
+            hints,
+        )
+        last = _Try(T, W, reach, G, b_nom, kept)
+        if reach is None:
+            # no consistent pose in B; a larger box would only loosen the walls
+            break
+        inside = bool(np.all(reach <= 1.0 - TOL.enclosure_strict))
+        if inside:
+            best = last
+            if np.all(reach >= 1.0 - TOL.enclosure_converged):
+                break
+        elif best is not None:
+            break  # the last shrink went too far: keep the box before it
+        fit = TOL.enclosure_shrink if inside else TOL.enclosure_fit
+        scale = reach * (1.0 + fit) + TOL.enclosure_floor
+        if not inside:
+            # past the clip the reach is unknown: grow those axes by the clip
+            scale = np.where(reach >= TOL.enclosure_clip, TOL.enclosure_clip, scale)
+        T = T * scale[None, :]
+    return best, last
 
 
 def guaranteed_polytope(
@@ -338,47 +818,40 @@ def guaranteed_polytope(
     """
     A = first_order.A
     x_nom = chart.x_nominal
-    space = "se2" if chart.name == "se2" else "se3"
     # on the slice F (x - x_nom) = 0 the projected rows differ from the linearised ones
     # by a constant (zero in the local chart, where x_nom = 0)
     b0 = stack.b - (stack.A @ F.T) @ (F @ x_nom) if F.shape[0] else stack.b
-    T = _initial_box(first_order, batches, chart, length_scale, F)
-    best: _Try | None = None
-    last: _Try | None = None
-    # Fixed-point search: B <- (1 + fit) bbox(P(B)). Larger boxes only loosen the
-    # walls, so from a box hugging the first-order polytope the sequence climbs to
-    # the smallest box that holds its own widened polytope, then shrinks onto it.
-    for _ in range(TOL.enclosure_iters):
-        box = Box(T, space)
-        if box.rot_max > TOL.enclosure_max_rotation:
+    # two first boxes: cut by the first-order slabs, and about the sensed points'
+    # centroid; the better is searched from first, the other if it cannot close
+    side = stack.side
+    free = bool(F.shape[0])
+    slab, _ = _slab_basis(first_order, side, None) if not free else (None, False)
+    if slab is not None:  # extents from the vertices: the slab box is the tighter
+        bases = [slab, None]
+    else:  # many walls: the slabs bounded by the centroid box; the smaller box first
+        hints_c: list = []
+        T_c = _initial_box(first_order, batches, chart, length_scale, F, side, hints_c)
+        slab, _ = _slab_basis(first_order, side, T_c) if not free else (None, False)
+        bases = [(T_c, hints_c)]
+        if slab is not None:
+            hints_s: list = []
+            T_s = _initial_box(first_order, batches, chart, length_scale, F, side, hints_s, slab)
+            smaller = abs(np.linalg.det(T_s)) < abs(np.linalg.det(T_c))
+            bases.insert(0 if smaller else 1, (T_s, hints_s))
+    for k, basis in enumerate(bases):
+        if isinstance(basis, tuple):
+            T, hints = basis
+        else:
+            hints = []  # active sets of the last LPs: the next ones start from them
+            T = _initial_box(first_order, batches, chart, length_scale, F, side, hints, basis)
+        best, last = _search(stack, batches, chart, A, b0, F, T, hints)
+        if best is not None:
             break
-        sur = surrogates(stack, batches, chart, box)
-        W = widening(stack, batches, chart, box, sur)
-        G, b_nom, kept = nominal_rows(stack, sur, x_nom, F)
-        reach = _reach_in_box(
-            np.vstack([A, G]), np.concatenate([b0 + W, b_nom]), x_nom, T, F, TOL.enclosure_clip
-        )
-        last = _Try(T, W, reach, G, b_nom, kept)
-        if reach is None:
-            # no consistent pose in B; a larger box would only loosen the walls
-            break
-        inside = bool(np.all(reach <= 1.0 - TOL.enclosure_strict))
-        if inside:
-            best = last
-            if np.all(reach >= 1.0 - TOL.enclosure_converged):
-                break
-        elif best is not None:
-            break  # the last shrink went too far: keep the box before it
-        fit = TOL.enclosure_shrink if inside else TOL.enclosure_fit
-        scale = reach * (1.0 + fit) + TOL.enclosure_floor
-        if not inside:
-            # past the clip the reach is unknown: grow those axes by the clip
-            scale = np.where(reach >= TOL.enclosure_clip, TOL.enclosure_clip, scale)
-        T = T * scale[None, :]
-    if best is None:
         if last is not None and last.reach is None:
             raise _inconsistent(last.T, chart)
-        raise _not_closing(stack, batches, chart, last.T if last is not None else T)
+        if k + 1 == len(bases):
+            raise _not_closing(stack, batches, chart, last.T if last is not None else T)
+    assert best is not None
     return PosePolytope(
         np.vstack([A, best.G]),
         np.concatenate([b0 + best.W, best.b_nom]),

@@ -353,6 +353,19 @@ class PosePolytope:
         scale = 1.0 + float(np.max(np.abs(V)))
         return bool(np.all(by_vertices >= by_lp - TOL.lp_feasibility * scale))
 
+    def unchecked_vertices(self) -> np.ndarray | None:
+        """Vertices qhull finds about the Chebyshev centre, NOT checked to be complete.
+
+        For heuristics only (choosing axes, say): a missed vertex would under-estimate
+        supports. None when the polytope is flat, unbounded, too large or qhull fails.
+        """
+        if not self.bounded or self.m > TOL.max_vertex_rows:
+            return None
+        centre, radius = self.chebyshev
+        if not radius > TOL.lp_feasibility * (1.0 + float(np.max(np.abs(self.b)))):
+            return None
+        return _qhull_vertices(self.A, self.b, centre)
+
     def vertices(self) -> np.ndarray:
         """(nv, n) every vertex of the polytope.
 
