@@ -118,3 +118,29 @@ def test_polar_angles_jacobian_and_pole_singularity():
 
     with pytest.raises(InvalidInputError, match=r"feature 0.*singular.*polar"):
         _ = compute_pose_bounds([g]).polytope
+
+
+def test_an_exactly_opposite_sensed_direction_has_the_largest_tilt():
+    # a face sensed with its normal flipped: the tilt is half a turn, never zero
+    from safeplan.pose import Feature
+
+    spec = {
+        "kind": "face",
+        "model": {"normal": [0, 0, 1], "offset": 0.025},
+        "point": [0, 0, 0.025],
+        "normal": [0, 0, -1],
+        "bounds": {"offset": 1e-3, "tilt": 0.01},
+    }
+    from safeplan.pose.features import group_features
+    from safeplan.pose.kinds import _rotvec_between
+
+    f = Feature.from_dict(spec, 0)
+    batch = group_features([f])[0]
+    r = batch.model.residual(batch.data, np.eye(3), np.zeros(3))[0]
+    assert np.hypot(r[1], r[2]) == pytest.approx(np.pi)  # the tilt: half a turn
+
+    a = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    w = _rotvec_between(a, -a)
+    assert np.allclose(np.linalg.norm(w, axis=1), np.pi)
+    assert np.allclose(np.sum(w * a, axis=1), 0.0)
+    assert np.allclose(_rotvec_between(a, a), 0.0)

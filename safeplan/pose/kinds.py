@@ -55,12 +55,25 @@ def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _rotvec_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Rotation vectors (k, 3) of the minimal rotations taking ``a`` onto ``b``."""
+    """Rotation vectors (k, 3) of the minimal rotations taking ``a`` onto ``b``.
+
+    Exactly opposite vectors are half a turn apart about any axis normal to ``a``
+    (one is chosen): the angle is pi, the largest, never 0.
+    """
     axis = cross3(a, b)
     s = np.linalg.norm(axis, axis=-1)
     c = np.sum(a * b, -1)
     ang = np.arctan2(s, c)
-    return np.where((s < 1e-300)[..., None], 0.0, axis * (ang / np.maximum(s, 1e-300))[..., None])
+    out = axis * (ang / np.maximum(s, 1e-300))[..., None]
+    degenerate = s < 1e-300
+    if np.any(degenerate):
+        # a normal to a: crossed with the basis vector least aligned with it
+        pick = np.argmin(np.abs(a), axis=-1)
+        normal = cross3(a, np.eye(3)[pick])
+        normal = normal / np.linalg.norm(normal, axis=-1, keepdims=True)
+        turn = np.where((c < 0.0)[..., None], np.pi * normal, 0.0)
+        out = np.where(degenerate[..., None], turn, out)
+    return out
 
 
 def _rt(R: np.ndarray) -> np.ndarray:
