@@ -39,6 +39,21 @@ class Tolerances:
         enclosure_fit: margin added to the polytope's extents when the trust region grows.
         enclosure_clip: how far past the trust region (in its half-widths) the
             polytope's extents are measured.
+        max_coordinate_m: largest |coordinate| of a point or position read from a file.
+        max_size_m: largest size, radius or length of a shape (FCL misbehaves beyond).
+        min_size_m: smallest size, radius or length of a shape.
+        min_bound: smallest error bound (metres or radians).
+        max_bound_m: largest position error bound.
+        max_bound_rad: largest tilt error bound.
+        max_joint_value: largest |joint value| in a task or motion request.
+        max_time_limit_s: largest planning time limit.
+        max_seed: largest planner seed (OMPL takes 32-bit seeds).
+        max_features: most sensed features in one scenario.
+        max_scene_parts: most obstacles or shapes in one scene.
+        max_mesh_vertices: most vertices of one mesh.
+        max_file_bytes: largest input file.
+        max_nesting: deepest nesting of lists and mappings in an input document.
+        max_document_nodes: most values (after YAML aliases) in one input document.
     """
 
     zero: float = 1e-12
@@ -64,6 +79,21 @@ class Tolerances:
     enclosure_converged: float = 1e-2
     enclosure_fit: float = 0.05
     enclosure_clip: float = 4.0
+    max_coordinate_m: float = 1e4
+    max_size_m: float = 1e3
+    min_size_m: float = 1e-6
+    min_bound: float = 1e-12
+    max_bound_m: float = 1.0
+    max_bound_rad: float = 3.141592653589793
+    max_joint_value: float = 1e3
+    max_time_limit_s: float = 86400.0
+    max_seed: int = 4294967295
+    max_features: int = 100_000
+    max_scene_parts: int = 10_000
+    max_mesh_vertices: int = 1_000_000
+    max_file_bytes: int = 100_000_000
+    max_nesting: int = 100
+    max_document_nodes: int = 1_000_000
 
 
 TOL = Tolerances()

@@ -160,23 +160,32 @@ def test_mesh_without_coacd_uses_hull(monkeypatch):
 @pytest.mark.parametrize(
     ("spec", "match"),
     [
-        ({"box": {"size": [0.1, 0.0, 0.1]}}, r'object, box: field "size" must be positive'),
-        ({"box": {"size": [0.1, float("nan"), 0.1]}}, r'field "size" must be finite'),
-        ({"box": {"size": [0.1, 0.1]}}, r'field "size" must be a list of 3 positive'),
-        ({"box": {"size": "big"}}, r'field "size" must be'),
+        (
+            {"box": {"size": [0.1, 0.0, 0.1]}},
+            r'object, box, field "size": expected sizes in \[1e-06, 1000\] m, .*item 1 is 0',
+        ),
+        ({"box": {"size": [0.1, float("nan"), 0.1]}}, r'field "size": values must be finite'),
+        ({"box": {"size": [0.1, 0.1]}}, r'field "size": expected 3 numbers, got \[0.1, 0.1\]'),
+        ({"box": {"size": "big"}}, r'field "size": expected 3 numbers, got \'big\' \(a string\)'),
         ({"box": {"sise": [1, 1, 1]}}, r'unknown field "sise" \(accepted: size\)'),
         ({"box": {}}, r'missing field "size"'),
-        ({"sphere": {"radius": -1}}, r'field "radius" must be positive'),
-        ({"sphere": {"radius": True}}, r'field "radius" must be a positive number'),
+        ({"sphere": {"radius": -1}}, r'field "radius": expected a size in \[1e-06, 1000\] m'),
+        ({"sphere": {"radius": True}}, r'field "radius": expected a number, got true'),
         ({"cylinder": {"radius": 0.1}}, r'missing field "length"'),
         ({"torus": {"radius": 1}}, r'unknown shape kind "torus"'),
         ({"box": {"size": [1, 1, 1]}, "sphere": {"radius": 1}}, r"exactly one key"),
         ([1, 2, 3], r"exactly one key"),
         ({"box": [1, 2, 3]}, r"fields of a box must be a mapping"),
         ({"mesh": {"path": "missing.stl"}}, r'mesh file "missing.stl" not found'),
-        ({"mesh": {"path": 3}}, r'field "path" must be a file path'),
-        ({"mesh": {"path": "l_bracket.stl", "scale": 0}}, r'field "scale" must be positive'),
-        ({"mesh": {"path": "l_bracket.stl", "scale": [1, 1]}}, r'field "scale" must be a list'),
+        ({"mesh": {"path": 3}}, r'field "path": expected a file path'),
+        (
+            {"mesh": {"path": "l_bracket.stl", "scale": 0}},
+            r'field "scale": expected a scale factor > 0',
+        ),
+        (
+            {"mesh": {"path": "l_bracket.stl", "scale": [1, 1]}},
+            r'field "scale": expected a number or 3 numbers',
+        ),
     ],
 )
 def test_bad_specs(spec, match):

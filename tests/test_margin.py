@@ -306,3 +306,10 @@ def test_scenario_mesh_object():
     model = MarginModel.build(box_polytope(), shape, R_NOM)
     rep = model.margin(DIRS)
     assert np.all(rep.margin_m > 0)
+
+
+def test_huge_directions_are_normalised_without_overflow():
+    from safeplan.margins.margin import unit_directions
+
+    D = unit_directions([[1e200, 0, 0], [1e308, 1e308, 0], [0, 0, -3.0]])
+    assert np.allclose(D, [[1, 0, 0], [2**-0.5, 2**-0.5, 0], [0, 0, -1]])

@@ -90,7 +90,7 @@ def test_feature_indices_follow_the_list():
         ({"featrues": []}, r"scenario: unknown field.*featrues"),
         ({"space": "se4"}, r'field "space": unknown space .se4.'),
         ({"space": ["se3"]}, r'field "space": unknown space'),
-        ({"space": None}, r'field "space": unknown space None'),
+        ({"space": None}, r'field "space": unknown space null'),
         ({"chart": "quaternion"}, r'field "chart": unknown chart .quaternion.'),
         ({"chart": {"name": "local"}}, r'field "chart": unknown chart'),
         ({"chart": "se2"}, r'field "chart": chart .se2. does not fit space .se3.'),

@@ -155,12 +155,18 @@ def _obs(**kw):
         (_obs(colour="red"), r'obstacle "o": unknown field "colour"'),
         ({"obstacles": [{"name": "o"}]}, r'obstacle "o": an obstacle needs exactly one shape'),
         (_obs(sphere={"radius": 1}), "exactly one shape"),
-        (_obs(box={"size": [1, -1, 1]}), r'obstacle "o", box: field "size" must be positive'),
-        (_obs(position=[0, 0]), r'obstacle "o": field "position" must have 3 numbers'),
-        (_obs(position=[0, float("nan"), 0]), 'field "position" must be finite'),
-        (_obs(quaternion=[0, 0, 0, 0]), 'field "quaternion" is a zero quaternion'),
-        (_obs(quaternion={"x": 0, "q": 1}), 'field "quaternion" has unknown key "q"'),
-        (_obs(position="here"), 'field "position" must be a list of 3 numbers'),
+        (
+            _obs(box={"size": [1, -1, 1]}),
+            r'obstacle "o", box, field "size": expected sizes in \[1e-06, 1000\] m',
+        ),
+        (_obs(position=[0, 0]), r'obstacle "o", field "position": expected 3 numbers'),
+        (_obs(position=[0, float("nan"), 0]), 'field "position": values must be finite'),
+        (_obs(quaternion=[0, 0, 0, 0]), 'field "quaternion": a zero quaternion'),
+        (_obs(quaternion={"x": 0, "q": 1}), "field \"quaternion\": unknown key 'q'"),
+        (
+            _obs(position="here"),
+            "field \"position\": expected 3 numbers .*, got 'here' \\(a string",
+        ),
         ({"obstacles": ["box"]}, "an obstacle must be a mapping"),
         ({"obstacles": [], "frame": 3}, "no obstacles"),
     ],
@@ -194,9 +200,12 @@ def _mo(**kw):
         (_mo(primitives=[{"type": 5, "dimensions": [1]}]), "unsupported primitive type 5"),
         (
             _mo(primitives=[{"type": 1, "dimensions": [1, 1]}]),
-            r'primitive 0: field "dimensions" of a box must be 3 positive',
+            r'primitive 0, field "dimensions": expected 3 numbers \[x, y, z\] for a box',
         ),
-        (_mo(primitives=[{"type": 2, "dimensions": [0.0]}]), "of a sphere must be 1 positive"),
+        (
+            _mo(primitives=[{"type": 2, "dimensions": [0.0]}]),
+            r"expected sizes in \[1e-06, 1000\] m, got \[0.0\]",
+        ),
         (
             _mo(primitives=[{"type": 1, "dimensions": [1, 1, 1], "color": 2}]),
             'unknown field "color"',
@@ -218,7 +227,7 @@ def _mo(**kw):
         ),
         (
             _mo(meshes=[{"vertices": [[0, 0, 0]] * 4, "triangles": [[0, 1, 9]]}], mesh_poses=[{}]),
-            r"triangles\[0\] indexes a missing vertex",
+            r'field "triangles\[0\]": expected an integer in 0 .. 3, got 9',
         ),
         (_mo(meshes=[{"url": "x"}], mesh_poses=[{}]), 'unknown field "url"'),
     ],

@@ -4,9 +4,23 @@ Each command lives in its own module ``safeplan.cli.<name>_cmd`` exposing
 ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported only
 when their command runs, so ``safeplan --help`` stays fast.
 
-Exit codes shared by all commands: 0 ok, 1 unsafe / no path, 2 invalid input,
-3 inconsistent data, unbounded pose or guaranteed bounds that do not close,
-4 missing optional extra.
+Every command ends with one of these exit codes and, unless it is 0 or 1, one
+line of explanation on stderr (never a traceback); docs/formats.md lists them too:
+
+====  ==================================================================
+0     ok (safe, certified path found)
+1     unsafe / colliding, or no certified path
+2     invalid input, or an output file or stdout that cannot be written
+      (argparse usage errors also exit 2)
+3     inconsistent data, unbounded pose, or guaranteed bounds that do not close
+4     missing optional extra
+70    internal error (a bug: please report) or out of memory / recursion depth
+130   interrupted (Ctrl-C)
+====  ==================================================================
+
+A reader that stops reading (``safeplan bounds FILE | head``) is not an error:
+the rest of the output is dropped and the command's own exit code stands.
+``safeplan --traceback COMMAND ...`` adds the Python traceback to an internal error.
 """
 
 from __future__ import annotations
@@ -14,6 +28,8 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import traceback
+import warnings
 from collections.abc import Sequence
 
 from safeplan.errors import (
@@ -21,18 +37,30 @@ from safeplan.errors import (
     InconsistentDataError,
     InvalidInputError,
     MissingExtraError,
-    PlanningError,
     SafeplanError,
     UnboundedError,
 )
 
-__all__ = ["EXIT_EXTRA", "EXIT_INCONSISTENT", "EXIT_INVALID", "EXIT_OK", "EXIT_UNSAFE", "main"]
+__all__ = [
+    "EXIT_EXTRA",
+    "EXIT_INCONSISTENT",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_INVALID",
+    "EXIT_OK",
+    "EXIT_UNSAFE",
+    "main",
+]
 
 EXIT_OK = 0
 EXIT_UNSAFE = 1
 EXIT_INVALID = 2
 EXIT_INCONSISTENT = 3
 EXIT_EXTRA = 4
+#: sysexits.h EX_SOFTWARE
+EXIT_INTERNAL = 70
+#: 128 + SIGINT, what shells report for a command stopped by Ctrl-C
+EXIT_INTERRUPTED = 130
 
 #: command name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -49,6 +77,11 @@ def _parser() -> argparse.ArgumentParser:
         prog="safeplan",
         description="Collision-safe motion planning under sensed object-pose uncertainty.",
     )
+    parser.add_argument(
+        "--traceback",
+        action="store_true",
+        help="after an internal error, also print the Python traceback (for bug reports)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
@@ -57,18 +90,44 @@ def _parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``safeplan`` command line; returns the process exit code."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "command", None):
-        parser.print_help()
-        return EXIT_INVALID
-    module = importlib.import_module(args._module)
+def _say(message: str) -> None:
+    """Print one line on stderr; a closed or broken stderr is ignored (nothing else to tell)."""
+    stream = sys.stderr
+    if stream is None:
+        return
     try:
+        from safeplan.cli.output import one_line
+
+        print(one_line(message), file=stream, flush=True)
+    except OSError:
+        pass
+
+
+def _format_warning(message, category, filename, lineno, line=None) -> str:
+    """A Python warning (numpy's overflow notices, ...) on one line, without its source."""
+    from safeplan.cli.output import one_line
+
+    return f"warning: {category.__name__}: {one_line(message)} ({filename}:{lineno})\n"
+
+
+def _run(argv: Sequence[str] | None) -> int:
+    """Parse ``argv`` and run the command; every error is turned into an exit code."""
+    from safeplan.cli.output import OutputError
+
+    args = None
+    try:
+        parser = _parser()
+        args = parser.parse_args(argv)
+        if not getattr(args, "command", None):
+            parser.print_help()
+            return EXIT_INVALID
+        module = importlib.import_module(args._module)
         return int(module.run(args))
+    except OutputError as exc:
+        _say(f"error: {exc}")
+        return EXIT_INVALID
     except InvalidInputError as exc:
-        print(f"error: invalid input: {exc}", file=sys.stderr)
+        _say(f"error: invalid input: {exc}")
         return EXIT_INVALID
     except (InconsistentDataError, UnboundedError, EnclosureError) as exc:
         if isinstance(exc, InconsistentDataError):
@@ -77,22 +136,60 @@ def main(argv: Sequence[str] | None = None) -> int:
             kind = "unbounded"
         else:
             kind = "pose bounds do not close"
-        print(f"error: {kind}: {exc}", file=sys.stderr)
+        _say(f"error: {kind}: {exc}")
         return EXIT_INCONSISTENT
     except MissingExtraError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        _say(f"error: {exc}")
         return EXIT_EXTRA
-    except PlanningError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except SafeplanError as exc:  # PlanningError and any other of ours
+        _say(f"error: {exc}")
         return EXIT_INVALID
-    except SafeplanError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_INVALID
-    except BrokenPipeError:  # output piped into e.g. `head`: not an error of ours
-        import os
+    except RecursionError as exc:
+        _say(
+            f"error: recursion too deep: {exc} (an input file nested too deeply? "
+            "if not, please report)"
+        )
+        return EXIT_INTERNAL
+    except MemoryError:
+        _say("error: out of memory: the problem is too large for this machine")
+        return EXIT_INTERNAL
+    except Exception as exc:  # a bug: one line instead of a traceback
+        _say(f"error: internal error: {type(exc).__name__}: {exc} (please report)")
+        if args is not None and args.traceback:
+            traceback.print_exc()
+        return EXIT_INTERNAL
 
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return EXIT_OK
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``safeplan`` command line; returns the process exit code.
+
+    Args:
+        argv: the arguments after ``safeplan`` (default: ``sys.argv[1:]``).
+
+    Returns:
+        One of the exit codes of the module docstring. Usage errors and ``--help``
+        raise ``SystemExit`` (argparse's 2 and 0) as usual.
+    """
+    try:
+        from safeplan.cli.output import guarded_stdout
+
+        if sys.stdout is None:  # descriptor 1 was closed before the process started
+            _say("error: cannot write stdout: it is closed")
+            return EXIT_INVALID
+        previous_format, warnings.formatwarning = warnings.formatwarning, _format_warning
+        try:
+            with guarded_stdout() as stdout:
+                code = _run(argv)
+        finally:
+            warnings.formatwarning = previous_format
+    except KeyboardInterrupt:
+        _say("interrupted")
+        return EXIT_INTERRUPTED
+    if stdout.error is not None and code in (EXIT_OK, EXIT_UNSAFE):
+        reason = stdout.error.strerror or stdout.error
+        _say(f"error: cannot write stdout: {reason}")
+        return EXIT_INVALID
+    return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
 
 from safeplan.cli.output import (
     add_method_argument,
     format_pose_bounds,
     method_of,
     pose_bounds_json,
+    print_json,
 )
 
 __all__ = ["add_arguments", "run"]
@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
     scen = load_scenario(args.scenario)
     pb = compute_pose_bounds(scen, chart=args.chart, nominal=args.nominal, method=method_of(args))
     if args.json:
-        print(json.dumps(pose_bounds_json(pb), indent=2, allow_nan=False))
+        print_json(pose_bounds_json(pb))
     else:
         print(format_pose_bounds(pb))
     return 0

@@ -1,15 +1,21 @@
 """``safeplan check SCENARIO --scene SCENE``: clearance of the object at its nominal pose.
 
 Exit codes: 0 safe (proven for every pose of the polytope), 1 unsafe or colliding,
-2 invalid input, 3 inconsistent data or unbounded pose.
+2 invalid input, 3 inconsistent data or unbounded pose (the full list is in
+:mod:`safeplan.cli`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 
-from safeplan.cli.output import add_method_argument, guarantee_json, guarantee_line, method_of
+from safeplan.cli.output import (
+    add_method_argument,
+    guarantee_json,
+    guarantee_line,
+    method_of,
+    print_json,
+)
 
 __all__ = ["add_arguments", "run"]
 
@@ -45,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     report = check_clearance(model, bounds.nominal.homogeneous(), scene)
     if args.json:
         doc = {**report.as_dict(), **guarantee_json(model.polytope)}
-        print(json.dumps(doc, indent=2, allow_nan=False))
+        print_json(doc)
     else:
         print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
         print(guarantee_line(model.polytope))

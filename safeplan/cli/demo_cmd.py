@@ -9,11 +9,14 @@ edges, a Monte Carlo re-check of that plan with the object moved exactly, and
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
+
+from safeplan.errors import InvalidInputError
 
 __all__ = ["add_arguments", "demo_task_path", "run"]
 
@@ -33,7 +36,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _plot(s: np.ndarray, d: np.ndarray, out: str) -> str | None:
+    """Write the clearance plot to ``out`` (PNG); None without matplotlib.
+
+    Raises:
+        OutputError: ``out`` cannot be written (the previous file stays intact).
+    """
     from safeplan.adapters.matplotlib_ import pyplot
+    from safeplan.cli.output import write_atomic
 
     plt = pyplot("clearance plot")
     if plt is None:
@@ -46,19 +55,23 @@ def _plot(s: np.ndarray, d: np.ndarray, out: str) -> str | None:
     ax.set_title("safeplan demo: clearance of robot + inflated object along the path")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
+    try:
+        write_atomic(out, lambda f: fig.savefig(f, format="png", dpi=110))
+    finally:
+        plt.close(fig)
     return out
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; 0 when the plan is found, certified and survives the re-check."""
-    from safeplan.cli.output import format_pose_bounds
+    from safeplan.cli.output import OutputError, format_pose_bounds
     from safeplan.cli.plan_cmd import format_run
     from safeplan.planning.recheck import recheck_path
     from safeplan.planning.task import load_task, run_task
     from safeplan.pose.sampling import sample_polytope
 
+    if args.samples < 1:
+        raise InvalidInputError(f"must be a positive integer, got {args.samples}", "--samples")
     t0 = time.perf_counter()
     path = demo_task_path()
     task = load_task(path)
@@ -100,11 +113,15 @@ def run(args: argparse.Namespace) -> int:
         ok = ok and not rc.collides
         if not args.no_png:
             s, d = run_.checker.clearance_profile(r.path, 0.01)
-            out = _plot(s, d, args.png)
-            print(
-                f"  clearance plot: {out}"
-                if out
-                else "  (pip install 'safeplan[viz]' for the clearance plot)"
-            )
+            try:
+                out = _plot(s, d, args.png)
+            except OutputError as exc:  # the demo itself succeeded; only the figure is lost
+                print(f"warning: clearance plot not written: {exc}", file=sys.stderr)
+            else:
+                print(
+                    f"  clearance plot: {out}"
+                    if out
+                    else "  (pip install 'safeplan[viz]' for the clearance plot)"
+                )
     print(f"\ndemo {'OK' if ok else 'FAILED'} in {time.perf_counter() - t0:.1f} s")
     return 0 if ok else 1

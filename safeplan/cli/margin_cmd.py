@@ -8,11 +8,16 @@ rotation remainder and the scalar padding.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
 
-from safeplan.cli.output import add_method_argument, guarantee_json, guarantee_line, method_of
+from safeplan.cli.output import (
+    add_method_argument,
+    guarantee_json,
+    guarantee_line,
+    method_of,
+    print_json,
+)
 from safeplan.errors import InvalidInputError, UnboundedError
 
 __all__ = ["SPHERE_DIRECTIONS", "add_arguments", "load_margin_model", "run"]
@@ -88,6 +93,20 @@ def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str
     return bounds, model
 
 
+def _scaled(directions: list[list[float]]) -> np.ndarray:
+    """The ``--direction`` rows divided by their largest component (same directions).
+
+    Huge components (``1e308``) would overflow the norm and read as zero; rows that
+    are zero or not finite are left for the margin model to reject by index.
+    """
+    D = np.array(directions, dtype=float)
+    with np.errstate(invalid="ignore"):
+        scale = np.max(np.abs(D), axis=1)
+    ok = np.isfinite(scale) & (scale > 0.0)
+    D[ok] /= scale[ok, None]
+    return D
+
+
 def _mm(v: float) -> str:
     return f"{1e3 * v:10.3f}"
 
@@ -99,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
     _, model = load_margin_model(args.scenario, args.support, method_of(args))
     if args.direction:
         labels = [None] * len(args.direction)
-        report = model.margin(np.array(args.direction, dtype=float))
+        report = model.margin(_scaled(args.direction))
         sphere = None
     else:
         labels = [name for name, _ in _AXES]
@@ -124,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             out["padding_note"] = pad_note
         if sphere is not None:
             out["sphere"] = _sphere_summary(sphere)
-        print(json.dumps(out, indent=2, allow_nan=False))
+        print_json(out)
         return 0
     shape = model.shape
     print(f"object: {shape.kind}, radius {1e3 * shape.radius_m:.1f} mm about its origin")

@@ -1,21 +1,319 @@
-"""Text tables and JSON documents shared by the CLI commands."""
+"""What the CLI commands write: text tables, strict JSON, output files and stdout.
+
+Every file the CLI writes goes through :func:`write_atomic` (a temporary file in
+the same directory, then ``os.replace``), so a failed write leaves the previous
+file intact; every JSON document goes through :func:`json_text` (strict JSON:
+non-finite numbers become the strings ``"Infinity"``, ``"-Infinity"``, ``"NaN"``).
+:func:`guarded_stdout` keeps a closed or broken standard output from ending a
+command with a traceback.
+"""
 
 from __future__ import annotations
 
+import contextlib
+import errno
+import json
+import math
+import os
+import stat
+import sys
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import IO, TYPE_CHECKING
+
 import numpy as np
 
-from safeplan.pose.estimate import PoseBounds
+from safeplan.errors import SafeplanError
+
+if TYPE_CHECKING:
+    from safeplan.pose.estimate import PoseBounds
 
 __all__ = [
+    "OutputError",
+    "StdoutGuard",
     "add_method_argument",
+    "check_writable",
     "format_pose_bounds",
     "guarantee_json",
     "guarantee_line",
+    "guarded_stdout",
+    "json_text",
     "method_of",
+    "one_line",
     "pose_bounds_json",
+    "print_json",
+    "write_atomic",
 ]
 
 
+class OutputError(SafeplanError):
+    """An output file or stream cannot be written (the CLI exits 2).
+
+    Attributes:
+        target: the file path, or ``"stdout"``.
+        reason: why, e.g. ``"Permission denied"``.
+    """
+
+    def __init__(self, target: str, reason: str) -> None:
+        self.target = target
+        self.reason = reason
+        super().__init__(f"cannot write {target}: {reason}")
+
+
+def one_line(text: object) -> str:
+    """``text`` on one line: runs of whitespace, newlines included, become one space."""
+    return " ".join(str(text).split())
+
+
+# ------------------------------------------------------------------------ strict JSON
+def _strict(value: object) -> object:
+    """``value`` with numpy scalars / arrays made plain and non-finite floats made strings."""
+    if isinstance(value, dict):
+        return {k: _strict(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _strict(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isfinite(v):
+            return v
+        if math.isnan(v):
+            return "NaN"
+        return "Infinity" if v > 0 else "-Infinity"
+    return value
+
+
+def json_text(doc: object, indent: int | None = 2) -> str:
+    """``doc`` as strict JSON text (RFC 8259: no ``NaN`` / ``Infinity`` literals).
+
+    Non-finite numbers are written as the strings ``"Infinity"``, ``"-Infinity"`` and
+    ``"NaN"``, which ``float()`` in Python and ``Number()`` in JavaScript read back.
+    Fields documented as ``null`` for "unbounded" (the ``bounds`` extents) are
+    converted by their producer before this.
+    """
+    return json.dumps(_strict(doc), indent=indent, allow_nan=False)
+
+
+def print_json(doc: object, indent: int | None = 2) -> None:
+    """Print ``doc`` to stdout as strict JSON (see :func:`json_text`)."""
+    print(json_text(doc, indent))
+
+
+# ---------------------------------------------------------------------- output files
+def _target(path: str | os.PathLike) -> tuple[Path, bool]:
+    """The file to write for ``path`` and whether it is written in place (not replaced).
+
+    Raises:
+        OutputError: see :func:`check_writable`.
+    """
+    text = os.fspath(path)
+    if not text:
+        raise OutputError("''", "empty file name")
+    try:
+        return _inspect(text)
+    except OSError as exc:  # e.g. a name too long, a folder that cannot be searched
+        raise OutputError(text, exc.strerror or one_line(exc)) from exc
+
+
+def _inspect(text: str) -> tuple[Path, bool]:
+    p = Path(text)
+    if p.absolute().parts[1:2] in (("dev",), ("proc",)):  # /dev/stdout, /proc/self/fd/N
+        if p.is_dir() or not os.access(p, os.W_OK):
+            raise OutputError(text, "not a writable file")
+        return p, True
+    if p.is_symlink():  # replace the file the link points to, not the link
+        p = Path(os.path.realpath(p))
+    if p.is_dir():
+        raise OutputError(text, "is a directory")
+    if p.exists():
+        mode = p.stat().st_mode
+        if not stat.S_ISREG(mode):  # /dev/stdout, a FIFO: nothing to replace atomically
+            if not os.access(p, os.W_OK):
+                raise OutputError(text, "permission denied")
+            return p, True
+        if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(p, os.W_OK):
+            raise OutputError(text, "read-only file")
+    parent = p.parent
+    if not parent.exists():
+        raise OutputError(text, f"directory {parent} does not exist")
+    if not parent.is_dir():
+        raise OutputError(text, f"{parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(text, f"permission denied: cannot create files in {parent}")
+    return p, False
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Fail early, before any work, when ``path`` clearly cannot be written.
+
+    Atomic replacement creates a temporary file next to ``path``, so its directory
+    must be writable. A file without any write permission bit is read-only on
+    purpose and is not replaced (not even by root). A symbolic link is followed;
+    a device, a FIFO and anything under ``/dev`` or ``/proc`` (``/dev/stdout``) are
+    written in place.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        OutputError: empty path, ``path`` is a directory or a read-only file, its
+            directory is missing, not a directory or not writable.
+    """
+    _target(path)
+    return Path(path)
+
+
+def _new_file_mode(p: Path) -> int:
+    """Permission bits for the replacement: the old file's, else 0o666 minus the umask."""
+    with contextlib.suppress(FileNotFoundError):
+        return stat.S_IMODE(p.stat().st_mode)
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def write_atomic(
+    path: str | os.PathLike, data: str | bytes | Callable[[IO[bytes]], object]
+) -> Path:
+    """Write a file atomically: a temporary file in the same directory, then ``os.replace``.
+
+    A failed or interrupted write leaves the previous file (if any) intact and no
+    temporary file behind.
+
+    Args:
+        path: the file to write (checked by :func:`check_writable` first).
+        data: text (written as UTF-8), bytes, or a function that writes to the binary
+            file object it is given (e.g. ``lambda f: fig.savefig(f, format="png")``).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        OutputError: the file cannot be written (the reason is the system's).
+    """
+    p, in_place = _target(path)
+
+    def fill(f: IO[bytes]) -> None:
+        if callable(data):
+            data(f)
+        else:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        f.flush()
+
+    tmp: str | None = None
+    try:
+        if in_place:
+            with open(p, "wb") as f:
+                fill(f)
+            return Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+        with os.fdopen(fd, "wb") as f:
+            fill(f)
+            os.fsync(f.fileno())
+        os.chmod(tmp, _new_file_mode(p))
+        os.replace(tmp, p)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(os.fspath(path), exc.strerror or one_line(exc)) from exc
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    return Path(path)
+
+
+# --------------------------------------------------------------------------- stdout
+class StdoutGuard:
+    """A stand-in for ``sys.stdout`` whose write errors do not raise.
+
+    A reader that went away (``EPIPE``: ``safeplan ... | head``) is not an error:
+    the rest of the output is dropped, the command finishes and its exit code
+    stands. Any other write error (disk full, closed descriptor) is kept in
+    :attr:`error` for the caller to report. Either way the descriptor is pointed at
+    ``/dev/null`` so that the interpreter's final flush cannot fail again.
+
+    Attributes:
+        broken: the reader closed the pipe.
+        error: the first write error other than a broken pipe, or None.
+    """
+
+    def __init__(self, stream: IO[str]) -> None:
+        self._stream = stream
+        self.broken = False
+        self.error: OSError | None = None
+
+    @property
+    def failed(self) -> bool:
+        """True once a write failed (output is being dropped)."""
+        return self.broken or self.error is not None
+
+    def write(self, text: str) -> int:
+        """Write ``text`` unless an earlier write failed; never raises OSError."""
+        if not self.failed:
+            try:
+                self._stream.write(text)
+            except OSError as exc:
+                self._fail(exc)
+            except ValueError:  # "I/O operation on closed file"
+                self._fail(OSError(errno.EBADF, "it is closed"))
+        return len(text)
+
+    def flush(self) -> None:
+        """Flush the stream; never raises OSError."""
+        if not self.failed:
+            try:
+                self._stream.flush()
+            except OSError as exc:
+                self._fail(exc)
+            except ValueError:
+                self._fail(OSError(errno.EBADF, "it is closed"))
+
+    def _fail(self, exc: OSError) -> None:
+        if isinstance(exc, BrokenPipeError) or exc.errno == errno.EPIPE:
+            self.broken = True
+        else:
+            self.error = exc
+        try:
+            fd = self._stream.fileno()
+        except (OSError, ValueError, AttributeError):
+            return  # not backed by a descriptor (a test's capture buffer)
+        null = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(null, fd)
+        finally:
+            os.close(null)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def guarded_stdout() -> Iterator[StdoutGuard]:
+    """Route ``sys.stdout`` through a :class:`StdoutGuard` for a while, then flush it.
+
+    Raises:
+        OutputError: on entry, when there is no standard output (file descriptor 1
+            was closed before the process started).
+    """
+    original = sys.stdout
+    if original is None:
+        raise OutputError("stdout", "it is closed")
+    guard = StdoutGuard(original)
+    sys.stdout = guard
+    try:
+        yield guard
+    finally:
+        guard.flush()
+        sys.stdout = original
+
+
+# ------------------------------------------------------------------------ documents
 def add_method_argument(parser) -> None:
     """Register ``--method rigorous|first-order`` (the pose-bound method) on ``parser``."""
     parser.add_argument(

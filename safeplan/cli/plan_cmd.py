@@ -3,14 +3,27 @@
 from __future__ import annotations
 
 import argparse
-import json
-from pathlib import Path
 
 import numpy as np
 
-from safeplan.cli.output import add_method_argument, guarantee_line, method_of
+from safeplan.cli.output import (
+    add_method_argument,
+    check_writable,
+    guarantee_line,
+    json_text,
+    method_of,
+    print_json,
+    write_atomic,
+)
+from safeplan.errors import InvalidInputError
+from safeplan.tolerances import TOL
 
-__all__ = ["add_arguments", "format_run", "run"]
+__all__ = ["MAX_SEED", "MAX_TIME_LIMIT_S", "add_arguments", "check_seed", "format_run", "run"]
+
+#: largest ``--seed``: OMPL takes a ``std::uint_fast32_t``, at least 32 bits everywhere
+MAX_SEED = TOL.max_seed
+#: largest ``--time-limit`` (one day; OMPL's clock overflows on huge limits and stops at once)
+MAX_TIME_LIMIT_S = TOL.max_time_limit_s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,8 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--inflation", choices=("none", "padding", "swept"), help="override the task's mode"
     )
     parser.add_argument("--planner", help="override the task's OMPL planner")
-    parser.add_argument("--time-limit", type=float, help="override the task's time limit (s)")
-    parser.add_argument("--seed", type=int, help="override the task's seed")
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        help=f"override the task's time limit (s, at most {MAX_TIME_LIMIT_S:g})",
+    )
+    parser.add_argument("--seed", type=int, help=f"override the task's seed (1 .. {MAX_SEED})")
     add_method_argument(parser)
 
 
@@ -58,14 +75,36 @@ def format_run(run) -> str:
     return "\n".join(lines)
 
 
+def check_seed(seed: int | None, where: str = "--seed") -> int | None:
+    """``seed`` if it is None or an OMPL seed (``1 .. MAX_SEED``).
+
+    Raises:
+        InvalidInputError: the seed is out of range.
+    """
+    if seed is not None and not 1 <= seed <= MAX_SEED:
+        raise InvalidInputError(f"must be an integer in 1 .. {MAX_SEED}, got {seed}", where=where)
+    return seed
+
+
 def run(args: argparse.Namespace) -> int:
     """Plan and report; 0 when a certified exact path was found, 1 otherwise."""
     from dataclasses import replace
 
     from safeplan.planning.task import load_task, run_task
 
+    check_seed(args.seed)
+    t = args.time_limit
+    if t is not None and not 0.0 < t <= MAX_TIME_LIMIT_S:  # also refuses nan
+        raise InvalidInputError(
+            f"must be a number of seconds in (0, {MAX_TIME_LIMIT_S:g}], got {t:g}",
+            where="--time-limit",
+        )
+    if args.json is not None and args.json != "-":
+        check_writable(args.json)  # before planning, not after
     task = load_task(args.task)
-    if args.planner:
+    if args.seed is None:  # the task file's seed goes to OMPL as well
+        check_seed(task.seed, where=f'{args.task}, field "seed"')
+    if args.planner is not None:
         task = replace(task, planner=args.planner)
     result = run_task(
         task,
@@ -76,11 +115,11 @@ def run(args: argparse.Namespace) -> int:
     )
     doc = result.to_json()
     if args.json == "-":
-        print(json.dumps(doc, indent=1, allow_nan=False))
+        print_json(doc, indent=1)
     else:
         print(format_run(result))
-        if args.json:
-            Path(args.json).write_text(json.dumps(doc, indent=1, allow_nan=False))
+        if args.json is not None:
+            write_atomic(args.json, json_text(doc, indent=1) + "\n")
             print(f"wrote {args.json}")
     ok = result.result.status.value == "exact" and result.result.certified
     return 0 if ok else 1

@@ -24,6 +24,12 @@ cylinder and cone ``[height, radius]``). A mesh is a ``resource`` (a path,
 ``vertices`` / ``triangles``. Poses take ``position`` as ``[x, y, z]`` or ``{x, y, z}`` and
 ``orientation`` as ``[x, y, z, w]`` or ``{x, y, z, w}``. ``fixed_frame_transforms`` place
 named frames; every object must be in the scene frame or one of those.
+
+Numbers are read by :mod:`safeplan.io.values` in both formats: numbers only (no
+booleans, no strings), finite, positions and vertices within ``TOL.max_coordinate_m``,
+sizes within ``[TOL.min_size_m, TOL.max_size_m]``, quaternions normalised without
+overflow, vertex indices integers; a scene holds at most ``TOL.max_scene_parts``
+objects and shapes (docs/formats.md, "Numbers and limits").
 """
 
 from __future__ import annotations
@@ -45,6 +51,20 @@ from safeplan.geometry.shapes import (
     Shape,
     Sphere,
     shape_from_spec,
+    validate_mesh_vertices,
+)
+from safeplan.io.values import (
+    COORDINATE,
+    NUMBER,
+    SIZE,
+    Quantity,
+    at_field,
+    check_count,
+    describe,
+    read_integer,
+    read_vector,
+    short_repr,
+    unit_vector,
 )
 from safeplan.tolerances import TOL
 
@@ -114,41 +134,28 @@ class Scene:
 
 
 # ---------------------------------------------------------------------- poses
-def _vector(value: Any, n: int, where: str, field: str, keys: str) -> np.ndarray:
+def _vector(
+    value: Any, n: int, where: str, field: str, keys: str, quantity: Quantity = COORDINATE
+) -> np.ndarray:
+    where_f = at_field(where, field)
     if isinstance(value, Mapping):
         extra = [k for k in value if k not in keys]
         if extra:
             raise InvalidInputError(
-                f'field "{field}" has unknown key "{extra[0]}" (accepted: {", ".join(keys)})',
-                where=where,
+                f"unknown key {short_repr(extra[0])} (accepted: {', '.join(keys)})", where=where_f
             )
         value = [value.get(k, 0.0) for k in keys]
-    if isinstance(value, (str, bytes, bool)) or not isinstance(value, Sequence):
-        raise InvalidInputError(
-            f'field "{field}" must be a list of {n} numbers or a mapping of {", ".join(keys)}, '
-            f"got {value!r}",
-            where=where,
-        )
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(
-            f'field "{field}" must hold numbers, got {value!r}', where=where
-        ) from exc
-    if arr.shape != (n,):
-        raise InvalidInputError(
-            f'field "{field}" must have {n} numbers, got {value!r}', where=where
-        )
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f'field "{field}" must be finite, got {value!r}', where=where)
-    return arr
+    what = f"{n} numbers or a mapping of {', '.join(keys)}"
+    return read_vector(value, n, where_f, quantity, what=what)
 
 
 def _quaternion_matrix(q: np.ndarray, where: str, field: str) -> np.ndarray:
-    nrm = float(np.linalg.norm(q))
-    if nrm <= TOL.zero:
-        raise InvalidInputError(f'field "{field}" is a zero quaternion', where=where)
-    x, y, z, w = q / nrm
+    if not float(np.max(np.abs(q))) > TOL.zero:
+        raise InvalidInputError(
+            "a zero quaternion is no rotation (the identity is [0, 0, 0, 1])",
+            where=at_field(where, field),
+        )
+    x, y, z, w = unit_vector(q, at_field(where, field))
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -166,16 +173,18 @@ def pose_matrix(
 ) -> np.ndarray:
     """(4, 4) transform from a position (3,) and a quaternion ``(x, y, z, w)``.
 
-    Either may be None (zero, identity). Lists or ``{x, y, z[, w]}`` mappings.
+    Either may be None (zero, identity). Lists or ``{x, y, z[, w]}`` mappings. The
+    quaternion need not be unit (it is normalised without overflow).
 
     Raises:
-        InvalidInputError: wrong length, non-finite or zero quaternion.
+        InvalidInputError: not numbers, wrong length, non-finite, a position beyond
+            ``TOL.max_coordinate_m``, a zero quaternion.
     """
     T = np.eye(4)
     if position is not None:
         T[:3, 3] = _vector(position, 3, where, fields[0], ("x", "y", "z"))
     if quaternion is not None:
-        q = _vector(quaternion, 4, where, fields[1], ("x", "y", "z", "w"))
+        q = _vector(quaternion, 4, where, fields[1], ("x", "y", "z", "w"), NUMBER)
         T[:3, :3] = _quaternion_matrix(q, where, fields[1])
     return T
 
@@ -236,12 +245,15 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
         raise InvalidInputError("'obstacles' must be a list", where="scene")
     if not items:
         raise InvalidInputError("the scene has no obstacles", where="scene")
+    check_count(len(items), TOL.max_scene_parts, 'field "obstacles"', "obstacles")
     obstacles = []
     seen: set[str] = set()
     for i, item in enumerate(items):
         where = f"obstacle {i}"
         if not isinstance(item, Mapping):
-            raise InvalidInputError(f"an obstacle must be a mapping, got {item!r}", where=where)
+            raise InvalidInputError(
+                f"an obstacle must be a mapping, got {describe(item)}", where=where
+            )
         name = item.get("name")
         if not isinstance(name, str) or not name:
             raise InvalidInputError('missing or empty field "name"', where=where)
@@ -267,7 +279,9 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
         obstacles.append(Obstacle(name, ((shape, T),)))
     frame = doc.get("frame", "world")
     if not isinstance(frame, str) or not frame:
-        raise InvalidInputError(f'field "frame" must be a name, got {frame!r}', where="scene")
+        raise InvalidInputError(
+            f'field "frame" must be a name, got {describe(frame)}', where="scene"
+        )
     return Scene(tuple(obstacles), frame, source)
 
 
@@ -311,7 +325,7 @@ def _moveit_pose(value: Any, where: str, field: str) -> np.ndarray:
         return np.eye(4)
     if not isinstance(value, Mapping):
         raise InvalidInputError(
-            f'field "{field}" must be a pose with position and orientation, got {value!r}',
+            f'field "{field}" must be a pose with position and orientation, got {describe(value)}',
             where=where,
         )
     extra = [k for k in value if k not in ("position", "orientation")]
@@ -341,7 +355,7 @@ def _poses(obj: Mapping, key: str, count: int, where: str) -> list[np.ndarray]:
 
 def _primitive(prim: Any, where: str) -> Shape:
     if not isinstance(prim, Mapping):
-        raise InvalidInputError(f"a primitive must be a mapping, got {prim!r}", where=where)
+        raise InvalidInputError(f"a primitive must be a mapping, got {describe(prim)}", where=where)
     extra = [k for k in prim if k not in ("type", "dimensions")]
     if extra:
         raise InvalidInputError(
@@ -355,21 +369,18 @@ def _primitive(prim: Any, where: str) -> Shape:
     names = ", ".join(f"{n} ({k})" for k, n in _PRIMITIVE_TYPES.items() if n in _DIMENSIONS)
     if not isinstance(kind, str) or kind not in _DIMENSIONS:
         raise InvalidInputError(
-            f"unsupported primitive type {prim.get('type')!r} (accepted: {names})", where=where
-        )
-    dims = prim.get("dimensions")
-    n = _DIMENSIONS[kind]
-    try:
-        arr = np.array(dims, dtype=float).reshape(-1)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(
-            f'field "dimensions" must be {n} positive numbers, got {dims!r}', where=where
-        ) from exc
-    if dims is None or arr.shape != (n,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-        raise InvalidInputError(
-            f'field "dimensions" of a {kind} must be {n} positive finite numbers, got {dims!r}',
+            f"unsupported primitive type {short_repr(prim.get('type'))} (accepted: {names})",
             where=where,
         )
+    order = {"box": "[x, y, z]", "sphere": "[radius]"}.get(kind, "[height, radius]")
+    n = _DIMENSIONS[kind]
+    arr = read_vector(
+        prim.get("dimensions"),
+        n,
+        at_field(where, "dimensions"),
+        SIZE,
+        what=f"{n} number{'s' if n > 1 else ''} {order} for a {kind}",
+    )
     if kind == "box":
         return Box(tuple(float(v) for v in arr))
     if kind == "sphere":
@@ -406,25 +417,23 @@ def _inline_mesh(mesh: Mapping, where: str) -> Mesh:
         raise InvalidInputError(
             'an inline mesh needs "vertices" and "triangles" lists', where=where
         )
+    check_count(len(verts), TOL.max_mesh_vertices, at_field(where, "vertices"), "vertices")
+    # a closed triangle mesh has about two triangles per vertex
+    check_count(len(tris), 2 * TOL.max_mesh_vertices, at_field(where, "triangles"), "triangles")
     V = np.array(
         [_vector(v, 3, where, f"vertices[{i}]", ("x", "y", "z")) for i, v in enumerate(verts)]
     ).reshape(-1, 3)
     faces = []
     for i, t in enumerate(tris):
+        where_t = at_field(where, f"triangles[{i}]")
         idx = t.get("vertex_indices") if isinstance(t, Mapping) else t
-        try:
-            f = np.array(idx, dtype=np.int64).reshape(3)
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise InvalidInputError(
-                f"triangles[{i}] must be 3 vertex indices, got {t!r}", where=where
-            ) from exc
-        if np.any(f < 0) or np.any(f >= len(V)):
-            raise InvalidInputError(
-                f"triangles[{i}] indexes a missing vertex: {f.tolist()}", where=where
-            )
-        faces.append(f)
+        if not isinstance(idx, (list, tuple)) or len(idx) != 3:
+            raise InvalidInputError(f"expected 3 vertex indices, got {describe(idx)}", where_t)
+        hi = len(V) - 1
+        faces.append([read_integer(j, where_t, 0, hi) for j in idx])
     from safeplan.geometry.shapes import _hull_volume_ok
 
+    validate_mesh_vertices(V, where, "the inline mesh")
     if len(V) < 4 or not _hull_volume_ok(V):
         raise InvalidInputError("the inline mesh is flat (its hull has no volume)", where=where)
     return Mesh(V, np.array(faces, dtype=np.int64).reshape(-1, 3), source=where)
@@ -432,7 +441,7 @@ def _inline_mesh(mesh: Mapping, where: str) -> Mesh:
 
 def _mesh(mesh: Any, where: str, base_dir: Path, package_dirs: Sequence[Path]) -> Shape:
     if not isinstance(mesh, Mapping):
-        raise InvalidInputError(f"a mesh must be a mapping, got {mesh!r}", where=where)
+        raise InvalidInputError(f"a mesh must be a mapping, got {describe(mesh)}", where=where)
     extra = [k for k in mesh if k not in ("resource", "dimensions", "vertices", "triangles")]
     if extra:
         raise InvalidInputError(
@@ -442,7 +451,9 @@ def _mesh(mesh: Any, where: str, base_dir: Path, package_dirs: Sequence[Path]) -
     if "resource" in mesh:
         uri = mesh["resource"]
         if not isinstance(uri, str) or not uri:
-            raise InvalidInputError(f'field "resource" must be a path, got {uri!r}', where=where)
+            raise InvalidInputError(
+                f'field "resource" must be a path, got {describe(uri)}', where=where
+            )
         scale = mesh.get("dimensions", 1.0)
         if scale is None or (isinstance(scale, list) and not scale):
             scale = 1.0
@@ -484,14 +495,16 @@ def scene_from_moveit(
         objects = doc.get("collision_objects") or []
     if not isinstance(objects, list):
         raise InvalidInputError("'collision_objects' must be a list", where="scene")
+    check_count(len(objects), TOL.max_scene_parts, 'field "collision_objects"', "objects")
     frames = _fixed_frames(doc.get("fixed_frame_transforms"))
     scene_frame: str | None = None
     obstacles = []
     seen: set[str] = set()
+    n_parts = 0
     for i, obj in enumerate(objects):
         where = f"collision object {i}"
         if not isinstance(obj, Mapping):
-            raise InvalidInputError(f"must be a mapping, got {obj!r}", where=where)
+            raise InvalidInputError(f"must be a mapping, got {describe(obj)}", where=where)
         oid = obj.get("id")
         if not isinstance(oid, str) or not oid.strip():
             raise InvalidInputError('missing or empty field "id"', where=where)
@@ -507,10 +520,15 @@ def scene_from_moveit(
                 where=where,
             )
         op = obj.get("operation", 0)
-        op_name = op.lower() if isinstance(op, str) else _OPERATIONS.get(op, op)
+        if isinstance(op, str):
+            op_name = op.lower()
+        elif isinstance(op, int) and not isinstance(op, bool):
+            op_name = _OPERATIONS.get(op)
+        else:
+            op_name = None
         if op_name not in ("add", "append"):
             raise InvalidInputError(
-                f"operation {op!r} is not supported in a scene file "
+                f"operation {describe(op)} is not supported in a scene file "
                 "(accepted: add (0), append (2))",
                 where=where,
             )
@@ -518,10 +536,14 @@ def scene_from_moveit(
             raise InvalidInputError("planes are not supported (use a thin box)", where=where)
         header = obj.get("header") or {}
         if not isinstance(header, Mapping):
-            raise InvalidInputError(f'field "header" must be a mapping, got {header!r}', where)
+            raise InvalidInputError(
+                f'field "header" must be a mapping, got {describe(header)}', where
+            )
         frame = header.get("frame_id")
         if frame is not None and not isinstance(frame, str):
-            raise InvalidInputError(f'field "header.frame_id" must be a name, got {frame!r}', where)
+            raise InvalidInputError(
+                f'field "header.frame_id" must be a name, got {describe(frame)}', where
+            )
         frame = (frame or "").lstrip("/") or None
         if frame in frames:
             T_frame = frames[frame]
@@ -540,6 +562,8 @@ def scene_from_moveit(
         meshes = obj.get("meshes") or []
         if not isinstance(prims, list) or not isinstance(meshes, list):
             raise InvalidInputError('"primitives" and "meshes" must be lists', where=where)
+        n_parts += len(prims) + len(meshes)
+        check_count(n_parts, TOL.max_scene_parts, "scene", "primitives and meshes")
         parts = []
         for k, (prim, T) in enumerate(
             zip(prims, _poses(obj, "primitive_poses", len(prims), where), strict=True)
@@ -562,6 +586,7 @@ def _fixed_frames(items: Any) -> dict[str, np.ndarray]:
         return {}
     if not isinstance(items, list):
         raise InvalidInputError("'fixed_frame_transforms' must be a list", where="scene")
+    check_count(len(items), TOL.max_scene_parts, 'field "fixed_frame_transforms"', "frames")
     frames = {}
     for i, tf in enumerate(items):
         where = f"fixed_frame_transforms[{i}]"

@@ -17,6 +17,12 @@ Each shape offers its exact support function ``h(u) = max_{q in shape} u . q``
 on the safe side), ``radius_m`` (the largest distance of a point from the frame
 origin), the Euclidean distance from points to the (convex hull of the) shape,
 and FCL geometry through :mod:`safeplan.adapters.fcl_`.
+
+Sizes are validated where shapes are made (the constructors and
+:func:`shape_from_spec`) by :mod:`safeplan.io.values`: numbers only, within
+``[TOL.min_size_m, TOL.max_size_m]``; mesh vertices are finite, within
+``TOL.max_coordinate_m`` of the origin and span at most ``TOL.max_size_m``
+(docs/formats.md, "Numbers and limits"). Much larger geometry crashes or hangs FCL.
 """
 
 from __future__ import annotations
@@ -32,6 +38,15 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, MissingExtraError
+from safeplan.io.values import (
+    SCALE,
+    SIZE,
+    at_field,
+    check_count,
+    describe,
+    read_number,
+    read_vector,
+)
 from safeplan.tolerances import TOL
 
 __all__ = [
@@ -48,6 +63,7 @@ __all__ = [
     "Sphere",
     "minkowski_ball",
     "shape_from_spec",
+    "validate_mesh_vertices",
 ]
 
 #: sides of the polygon circumscribing the circles of cylinders and cones
@@ -96,6 +112,42 @@ def _circumscribed_sphere(points: int) -> np.ndarray:
     pts = pts / float(np.min(offsets))
     pts.setflags(write=False)
     return pts
+
+
+def _set_sizes(shape: Shape, *names: str) -> None:
+    """Validate the scalar size fields ``names`` of a frozen shape and store them as floats."""
+    for name in names:
+        value = read_number(getattr(shape, name), at_field(shape.kind, name), SIZE)
+        object.__setattr__(shape, name, value)
+
+
+def validate_mesh_vertices(vertices: np.ndarray, where: str, what: str = "the mesh") -> None:
+    """Refuse mesh vertices (n, 3) that are too many, non-finite, too far or too large.
+
+    Raises:
+        InvalidInputError: more than ``TOL.max_mesh_vertices`` vertices, a non-finite
+            coordinate, one beyond ``TOL.max_coordinate_m``, or an extent beyond
+            ``TOL.max_size_m``.
+    """
+    V = np.asarray(vertices, dtype=float).reshape(-1, 3)
+    check_count(V.shape[0], TOL.max_mesh_vertices, where, f"vertices in {what}")
+    if not np.all(np.isfinite(V)):
+        raise InvalidInputError(f"{what} has non-finite vertices", where=where)
+    if V.size == 0:
+        return
+    far = float(np.max(np.abs(V)))
+    if far > TOL.max_coordinate_m:
+        raise InvalidInputError(
+            f"{what} has a vertex coordinate of {far:g} m; at most {TOL.max_coordinate_m:g} m "
+            "is accepted",
+            where=where,
+        )
+    extent = float(np.max(V.max(axis=0) - V.min(axis=0)))
+    if extent > TOL.max_size_m:
+        raise InvalidInputError(
+            f"{what} spans {extent:g} m; at most {TOL.max_size_m:g} m is accepted",
+            where=where,
+        )
 
 
 def _hull_volume_ok(points: np.ndarray) -> bool:
@@ -178,6 +230,10 @@ class Box(Shape):
     size: tuple[float, float, float]
     kind: ClassVar[str] = "box"
 
+    def __post_init__(self) -> None:
+        size = read_vector(self.size, 3, 'box, field "size"', SIZE)
+        object.__setattr__(self, "size", tuple(float(v) for v in size))
+
     @property
     def half(self) -> np.ndarray:
         """(3,) half side lengths."""
@@ -226,6 +282,9 @@ class Sphere(Shape):
     kind: ClassVar[str] = "sphere"
     rotation_invariant: ClassVar[bool] = True
 
+    def __post_init__(self) -> None:
+        _set_sizes(self, "radius")
+
     @property
     def radius_m(self) -> float:
         """The radius."""
@@ -267,6 +326,9 @@ class Cylinder(Shape):
     radius: float
     length: float
     kind: ClassVar[str] = "cylinder"
+
+    def __post_init__(self) -> None:
+        _set_sizes(self, "radius", "length")
 
     @property
     def radius_m(self) -> float:
@@ -316,6 +378,9 @@ class Cone(Shape):
     radius: float
     length: float
     kind: ClassVar[str] = "cone"
+
+    def __post_init__(self) -> None:
+        _set_sizes(self, "radius", "length")
 
     @property
     def radius_m(self) -> float:
@@ -422,6 +487,9 @@ class Capsule(Shape):
     radius: float
     length: float
     kind: ClassVar[str] = "capsule"
+
+    def __post_init__(self) -> None:
+        _set_sizes(self, "radius", "length")
 
     @property
     def radius_m(self) -> float:
@@ -572,7 +640,14 @@ class Mesh(Shape):
             file = Path(base_dir) / file
         if not file.is_file():
             raise InvalidInputError(f'mesh file "{path}" not found (looked at {file})', where=where)
-        s = np.broadcast_to(np.asarray(scale, dtype=float), (3,)).copy()
+        s = read_vector(scale, 3, at_field(where, "scale"), SCALE, scalar=True)
+        size = file.stat().st_size
+        if size > TOL.max_file_bytes:
+            raise InvalidInputError(
+                f'mesh file "{path}" has {size / 1e6:.1f} MB; files over '
+                f"{TOL.max_file_bytes / 1e6:.0f} MB are refused",
+                where=where,
+            )
         try:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh is a core dependency
@@ -589,8 +664,7 @@ class Mesh(Shape):
                 where=where,
             )
         V = V * s
-        if not np.all(np.isfinite(V)):
-            raise InvalidInputError(f'mesh file "{path}" has non-finite vertices', where=where)
+        validate_mesh_vertices(V, where, f'mesh file "{path}"')
         if not _hull_volume_ok(V):
             raise InvalidInputError(
                 f'mesh file "{path}" is flat (its hull has no volume)', where=where
@@ -710,28 +784,6 @@ SHAPE_KINDS: dict[str, tuple[str, ...]] = {
 _REQUIRED = {"mesh": ("path",)}
 
 
-def _positive(value: Any, where: str, name: str, count: int | None = None) -> Any:
-    """Validate a positive finite scalar (``count`` None) or a list of ``count`` of them."""
-    accepted = "a positive number" if count is None else f"a list of {count} positive numbers"
-    if isinstance(value, bool):
-        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(
-            f'field "{name}" must be {accepted}, got {value!r}', where=where
-        ) from exc
-    if count is None and arr.ndim != 0:
-        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
-    if count is not None and arr.shape != (count,):
-        raise InvalidInputError(f'field "{name}" must be {accepted}, got {value!r}', where=where)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError(f'field "{name}" must be finite, got {value!r}', where=where)
-    if not np.all(arr > 0.0):
-        raise InvalidInputError(f'field "{name}" must be positive, got {value!r}', where=where)
-    return float(arr) if count is None else tuple(float(v) for v in arr)
-
-
 def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shape:
     """Parse a shape spec such as ``{"box": {"size": [0.12, 0.08, 0.05]}}``.
 
@@ -755,7 +807,8 @@ def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shap
     kinds = ", ".join(SHAPE_KINDS)
     if not isinstance(spec, Mapping) or len(spec) != 1:
         raise InvalidInputError(
-            f"a shape is a mapping with exactly one key naming its kind ({kinds}), got {spec!r}",
+            f"a shape is a mapping with exactly one key naming its kind ({kinds}), "
+            f"got {describe(spec)}",
             where=where,
         )
     ((kind, fields),) = spec.items()
@@ -764,7 +817,7 @@ def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shap
     where_k = f"{where}, {kind}"
     if not isinstance(fields, Mapping):
         raise InvalidInputError(
-            f"the fields of a {kind} must be a mapping, got {fields!r}", where=where_k
+            f"the fields of a {kind} must be a mapping, got {describe(fields)}", where=where_k
         )
     allowed = SHAPE_KINDS[kind]
     unknown = [k for k in fields if k not in allowed]
@@ -777,18 +830,19 @@ def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shap
     if missing:
         raise InvalidInputError(f'missing field "{missing[0]}"', where=where_k)
     if kind == "box":
-        return Box(_positive(fields["size"], where_k, "size", 3))
+        return Box(tuple(read_vector(fields["size"], 3, at_field(where_k, "size"), SIZE)))
     if kind == "sphere":
-        return Sphere(_positive(fields["radius"], where_k, "radius"))
+        return Sphere(read_number(fields["radius"], at_field(where_k, "radius"), SIZE))
     if kind in ("cylinder", "cone", "capsule"):
         cls = {"cylinder": Cylinder, "cone": Cone, "capsule": Capsule}[kind]
         return cls(
-            _positive(fields["radius"], where_k, "radius"),
-            _positive(fields["length"], where_k, "length"),
+            read_number(fields["radius"], at_field(where_k, "radius"), SIZE),
+            read_number(fields["length"], at_field(where_k, "length"), SIZE),
         )
     path = fields["path"]
     if not isinstance(path, str) or not path:
-        raise InvalidInputError(f'field "path" must be a file path, got {path!r}', where=where_k)
-    scale = fields.get("scale", 1.0)
-    scale = _positive(scale, where_k, "scale", None if np.ndim(scale) == 0 else 3)
+        raise InvalidInputError(
+            f"expected a file path, got {describe(path)}", where=at_field(where_k, "path")
+        )
+    scale = read_vector(fields.get("scale", 1.0), 3, at_field(where_k, "scale"), SCALE, scalar=True)
     return Mesh.load(path, base_dir=base_dir, scale=scale, where=where_k)

@@ -1,41 +1,180 @@
-"""Reading JSON or YAML documents with errors that name the file and the place."""
+"""Reading JSON or YAML documents with errors that name the file and the place.
+
+Every safeplan input file (scenario, scene, MoveIt PlanningScene, task,
+MotionPlanRequest) is read by :func:`read_document`, so the formats agree on
+(docs/formats.md, "Numbers and limits"):
+
+- size: files larger than ``TOL.max_file_bytes`` are refused before they are read;
+- duplicate mapping keys are refused in JSON and YAML, naming the key and its line;
+- nesting deeper than ``TOL.max_nesting`` levels is refused (never a RecursionError);
+- YAML follows one number rule (:mod:`safeplan.io.yaml_`: ``1e-3`` is a number) and
+  its aliases cannot expand past ``TOL.max_document_nodes`` values.
+
+The numbers inside are then read by :mod:`safeplan.io.values`.
+"""
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 from safeplan.errors import InvalidInputError
+from safeplan.io.values import short_repr
+from safeplan.tolerances import TOL
 
 __all__ = ["read_document"]
+
+_MB = 10**6  # messages give sizes in decimal megabytes
+#: a JSON string (possibly a key, then its colon) or a bracket, for locating duplicates
+_JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"(\s*:)?|[\[\]{}]', re.S)
 
 
 def read_document(path: str | Path) -> object:
     """Parse a JSON (``.json``) or YAML (anything else) file.
 
     Raises:
-        InvalidInputError: the file is missing or malformed (message names the line).
+        InvalidInputError: the file is missing, unreadable, too large, malformed,
+            nested too deeply, or has a duplicate key (the message names the file and,
+            where known, the line).
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError as exc:
-        raise InvalidInputError("file not found", where=str(path)) from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidInputError(f"cannot read file: {exc}", where=str(path)) from exc
+    text = _read_text(path)
     if path.suffix.lower() == ".json":
-        try:
-            return json.loads(text)
-        except json.JSONDecodeError as exc:
+        return _parse_json(text, str(path))
+    return _parse_yaml(text, str(path))
+
+
+def _read_text(path: Path) -> str:
+    where = str(path)
+    limit = TOL.max_file_bytes
+    try:
+        size = path.stat().st_size
+        if size > limit:
             raise InvalidInputError(
-                f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}",
-                where=str(path),
-            ) from exc
-    import yaml
+                f"the file has {size / _MB:.1f} MB; files over {limit / _MB:.0f} MB are refused",
+                where=where,
+            )
+        with path.open("rb") as f:
+            data = _read_at_most(f, limit + 1)
+    except FileNotFoundError as exc:
+        raise InvalidInputError("file not found", where=where) from exc
+    except OSError as exc:
+        raise InvalidInputError(f"cannot read file: {exc}", where=where) from exc
+    if len(data) > limit:  # a device or a file that grew while being read
+        raise InvalidInputError(f"more than {limit / _MB:.0f} MB; refused", where=where)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InvalidInputError(f"cannot read file: {exc}", where=where) from exc
+
+
+def _read_at_most(f, limit: int) -> bytes:
+    """Up to ``limit`` bytes, in chunks (``f.read(limit)`` would allocate ``limit`` at once)."""
+    chunks, total = [], 0
+    while total < limit:
+        chunk = f.read(min(2**20, limit - total))
+        if not chunk:
+            break
+        chunks.append(chunk)
+        total += len(chunk)
+    return b"".join(chunks)
+
+
+# ---------------------------------------------------------------------- JSON
+class _DuplicateKeyError(Exception):
+    def __init__(self, key: str) -> None:
+        super().__init__(key)
+        self.key = key
+
+
+def _unique_pairs(pairs: list[tuple[str, object]]) -> dict:
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise _DuplicateKeyError(key)
+        out[key] = value
+    return out
+
+
+def _parse_json(text: str, where: str) -> object:
+    too_deep = f"nested deeper than {TOL.max_nesting} levels"
+    try:
+        doc = json.loads(text, object_pairs_hook=_unique_pairs)
+    except json.JSONDecodeError as exc:
+        raise InvalidInputError(
+            f"malformed JSON at line {exc.lineno}, column {exc.colno}: {exc.msg}", where=where
+        ) from exc
+    except _DuplicateKeyError as exc:
+        raise InvalidInputError(_duplicate_json_key(text, exc.key), where=where) from None
+    except RecursionError:  # deeper than the interpreter's stack: far past the limit
+        raise InvalidInputError(too_deep, where=where) from None
+    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
+        raise InvalidInputError(f"malformed JSON: {exc}", where=where) from exc
+    problem = _shape_problem(doc)
+    if problem is not None:
+        raise InvalidInputError(problem, where=where)
+    return doc
+
+
+def _duplicate_json_key(text: str, key: str) -> str:
+    """Message for a duplicate key: its line and that of its first occurrence."""
+    stack: list[dict | None] = []
+    for m in _JSON_TOKEN.finditer(text):
+        tok = m.group(0)
+        if tok in "[{":
+            stack.append({} if tok == "{" else None)
+        elif tok in "]}":
+            if stack:
+                stack.pop()
+        elif m.group(1) and stack and stack[-1] is not None:
+            name = json.loads(tok[: tok.rindex(":")].rstrip())
+            line = text.count("\n", 0, m.start()) + 1
+            if name in stack[-1]:
+                col = m.start() - text.rfind("\n", 0, m.start())
+                return (
+                    f"duplicate key {short_repr(name)} at line {line}, column {col} "
+                    f"(first given at line {stack[-1][name]})"
+                )
+            stack[-1][name] = line
+    return f"duplicate key {short_repr(key)}"
+
+
+def _shape_problem(doc: object) -> str | None:
+    """Why a parsed JSON document is refused (too deep, too many values), or None.
+
+    Counted as YAML counts them: every value is a level, a mapping entry is two values.
+    """
+    stack = [(doc, 1)]
+    count = 0
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        if depth > TOL.max_nesting:
+            return f"nested deeper than {TOL.max_nesting} levels"
+        if count > TOL.max_document_nodes:
+            return f"more than {TOL.max_document_nodes} values"
+        if isinstance(value, dict):
+            count += len(value)  # the keys
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
+    return None
+
+
+# ---------------------------------------------------------------------- YAML
+def _parse_yaml(text: str, where: str) -> object:
+    from safeplan.io.yaml_ import DocumentError, YAMLError, load_yaml
 
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
+        return load_yaml(text)
+    except DocumentError as exc:
+        raise InvalidInputError(str(exc), where=where) from None
+    except YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise InvalidInputError(f"malformed YAML{at}: {exc}", where=str(path)) from exc
+        parts = [getattr(exc, "context", None), getattr(exc, "problem", None)]
+        what = ", ".join(p for p in parts if p) or " ".join(str(exc).split())
+        raise InvalidInputError(f"malformed YAML{at}: {what}", where=where) from exc
+    except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
+        raise InvalidInputError(f"malformed YAML: {exc}", where=where) from exc

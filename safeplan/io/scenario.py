@@ -7,6 +7,9 @@ Format (docs/formats.md)::
      "features": [{"kind": "face", "model": {"normal": [0, 0, 1], "offset": 0.025},
                    "point": [...], "normal": [...],
                    "bounds": {"offset": 0.001, "tilt": [0.009, 0.009]}}, ...]}
+
+Files are read by :func:`safeplan.io.files.read_document` (size, nesting, duplicate
+keys, one YAML number rule) and their numbers by :mod:`safeplan.io.values`.
 """
 
 from __future__ import annotations
@@ -17,9 +20,11 @@ from pathlib import Path
 
 from safeplan.errors import InvalidInputError
 from safeplan.io.files import read_document
+from safeplan.io.values import check_count, describe, short_repr
 from safeplan.pose.charts import CHARTS
 from safeplan.pose.features import Feature
 from safeplan.pose.nominal import NOMINAL_METHODS
+from safeplan.tolerances import TOL
 
 __all__ = ["Scenario", "load_scenario", "scenario_from_dict"]
 
@@ -86,12 +91,12 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
     space = doc.get("space", "se3")
     if space not in ("se3", "se2"):
         raise InvalidInputError(
-            f"unknown space {space!r}; accepted: 'se3', 'se2'", where='field "space"'
+            f"unknown space {short_repr(space)}; accepted: 'se3', 'se2'", where='field "space"'
         )
     chart = doc.get("chart", "se2" if space == "se2" else "local")
     if chart not in CHARTS:
         raise InvalidInputError(
-            f"unknown chart {chart!r}; accepted: {list(CHARTS)}", where='field "chart"'
+            f"unknown chart {short_repr(chart)}; accepted: {list(CHARTS)}", where='field "chart"'
         )
     if (space == "se2") != (chart == "se2"):
         raise InvalidInputError(
@@ -100,7 +105,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
     nominal = doc.get("nominal", "wahba")
     if nominal not in NOMINAL_METHODS:
         raise InvalidInputError(
-            f"unknown nominal method {nominal!r}; accepted: {list(NOMINAL_METHODS)}",
+            f"unknown nominal method {short_repr(nominal)}; accepted: {list(NOMINAL_METHODS)}",
             where='field "nominal"',
         )
     method = doc.get("method", "rigorous")
@@ -108,7 +113,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
         method = "first_order"
     if method not in _METHODS:
         raise InvalidInputError(
-            f"unknown pose-bound method {method!r}; accepted: {list(_METHODS)}",
+            f"unknown pose-bound method {short_repr(method)}; accepted: {list(_METHODS)}",
             where='field "method"',
         )
     feats = doc.get("features")
@@ -118,13 +123,18 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
             "to fix a nominal pose",
             where='field "features"',
         )
+    check_count(len(feats), TOL.max_features, 'field "features"', "features")
     features = tuple(Feature.from_dict(f, i, space) for i, f in enumerate(feats))
     obj = doc.get("object")
     if obj is not None and not isinstance(obj, Mapping):
         raise InvalidInputError(
             "expected an object such as {box: {size: [...]}}", where='field "object"'
         )
-    frame = None if doc.get("frame") is None else str(doc.get("frame"))
+    frame = doc.get("frame")
+    if frame is not None and (not isinstance(frame, str) or not frame):
+        raise InvalidInputError(
+            f"expected the name of a frame, got {describe(frame)}", where='field "frame"'
+        )
     scen = Scenario(space, chart, nominal, features, obj, Path(base_dir), frame, method)
     if obj is not None:
         _ = scen.object_shape  # validate now, where the data enter

@@ -85,11 +85,13 @@ def unit_directions(directions: ArrayLike, where: str = "directions") -> np.ndar
     if not np.all(finite):
         k = int(np.argmin(finite))
         raise InvalidInputError(f"direction {k} is not finite: {D[k].tolist()}", where)
-    norms = np.linalg.norm(D, axis=1)
-    if np.any(norms <= TOL.zero):
-        k = int(np.argmin(norms))
+    # scaled by the largest component first: 1e200 0 0 is +x (its norm overflows)
+    big = np.max(np.abs(D), axis=1)
+    if np.any(big <= TOL.zero):
+        k = int(np.argmin(big))
         raise InvalidInputError(f"direction {k} is zero: {D[k].tolist()}", where)
-    return D / norms[:, None]
+    D = D / big[:, None]
+    return D / np.linalg.norm(D, axis=1)[:, None]
 
 
 def fibonacci_directions(k: int) -> np.ndarray:

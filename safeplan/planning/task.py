@@ -18,6 +18,11 @@ Format (YAML or JSON; paths relative to the task file)::
     time_limit: 10
     seed: 1
     inflation: swept
+
+Numbers are read by :mod:`safeplan.io.values`, as in every other format: joint values
+(here and in a MotionPlanRequest) are numbers within ``TOL.max_joint_value``,
+``time_limit`` is positive and at most ``TOL.max_time_limit_s``, ``seed`` an integer in
+``1 .. TOL.max_seed`` (docs/formats.md, "Numbers and limits").
 """
 
 from __future__ import annotations
@@ -30,6 +35,16 @@ import numpy as np
 
 from safeplan.errors import InvalidInputError
 from safeplan.io.files import read_document
+from safeplan.io.values import (
+    JOINT_VALUE,
+    TIME_LIMIT,
+    describe,
+    read_integer,
+    read_number,
+    read_vector,
+    short_repr,
+)
+from safeplan.tolerances import TOL
 
 __all__ = [
     "Grasp",
@@ -190,12 +205,22 @@ def _robot(spec, base: Path):
             where='field "robot"',
         )
     if "builtin" in spec:
-        return RobotModel.builtin(str(spec["builtin"]))
+        name = spec["builtin"]
+        if not isinstance(name, str):
+            raise InvalidInputError(
+                f"expected a robot name, got {describe(name)}", where='field "robot.builtin"'
+            )
+        return RobotModel.builtin(name)
     if "urdf" not in spec:
         raise InvalidInputError("needs 'builtin' or 'urdf'", where='field "robot"')
     urdf = _resolve(base, spec["urdf"], 'field "robot.urdf"')
     srdf = _resolve(base, spec["srdf"], 'field "robot.srdf"') if spec.get("srdf") else None
-    dirs = [_resolve(base, d, 'field "robot.package_dirs"') for d in spec.get("package_dirs", [])]
+    dirs = spec.get("package_dirs", [])
+    if not isinstance(dirs, list):
+        raise InvalidInputError(
+            f"expected a list of folders, got {describe(dirs)}", where='field "robot.package_dirs"'
+        )
+    dirs = [_resolve(base, d, 'field "robot.package_dirs"') for d in dirs]
     return RobotModel.from_urdf(urdf, srdf, package_dirs=dirs)
 
 
@@ -209,7 +234,9 @@ def read_motion_request(
     the Panda's locked fingers) are ignored.
 
     Raises:
-        InvalidInputError: missing sections, or a model joint the request does not set.
+        InvalidInputError: missing sections, a name that is not a string, a joint set
+            twice, a value that is not a number within ``TOL.max_joint_value``, or a
+            model joint the request does not set.
     """
     path = Path(path)
     doc = read_document(path)
@@ -218,26 +245,52 @@ def read_motion_request(
         raise InvalidInputError("expected a MotionPlanRequest mapping", where=where)
     try:
         js = doc["start_state"]["joint_state"]
-        start_map = dict(zip(js["name"], js["position"], strict=True))
+        names, positions = js["name"], js["position"]
         jc = doc["goal_constraints"][0]["joint_constraints"]
-        goal_map = {c["joint_name"]: c["position"] for c in jc}
-    except (KeyError, IndexError, TypeError, ValueError) as exc:
+        goal = [(c["joint_name"], c["position"]) for c in jc]
+    except (KeyError, IndexError, TypeError) as exc:
         raise InvalidInputError(
             "needs start_state.joint_state {name, position} and "
-            f"goal_constraints[0].joint_constraints [{{joint_name, position}}] ({exc!r})",
+            "goal_constraints[0].joint_constraints [{joint_name, position}] "
+            f"(missing or malformed: {short_repr(exc.args[0] if exc.args else exc)})",
             where=where,
         ) from exc
+    field = "start_state.joint_state"
+    if not isinstance(names, list) or not isinstance(positions, list):
+        raise InvalidInputError(
+            "expected lists 'name' and 'position'", where=f'{where}: field "{field}"'
+        )
+    if len(names) != len(positions):
+        raise InvalidInputError(
+            f"{len(names)} names but {len(positions)} positions", where=f'{where}: field "{field}"'
+        )
+    start = [
+        (n, v, f"{field}.name[{i}]", f"{field}.position[{i}]")
+        for i, (n, v) in enumerate(zip(names, positions, strict=True))
+    ]
+    field = "goal_constraints[0].joint_constraints"
+    goal = [
+        (n, v, f"{field}[{i}].joint_name", f"{field}[{i}].position")
+        for i, (n, v) in enumerate(goal)
+    ]
     out = []
-    for label, m in (("start_state", start_map), ("goal_constraints[0]", goal_map)):
-        missing = [j for j in joint_names if j not in m]
+    for label, entries in (("start_state", start), ("goal_constraints[0]", goal)):
+        values: dict[str, float] = {}
+        for name, value, name_field, value_field in entries:
+            if not isinstance(name, str):
+                raise InvalidInputError(
+                    f"expected a joint name, got {describe(name)}",
+                    where=f'{where}: field "{name_field}"',
+                )
+            if name in values:
+                raise InvalidInputError(
+                    f"joint {name!r} is set twice", where=f'{where}: field "{name_field}"'
+                )
+            values[name] = read_number(value, f'{where}: field "{value_field}"', JOINT_VALUE)
+        missing = [j for j in joint_names if j not in values]
         if missing:
             raise InvalidInputError(f"{label} does not set joint(s) {missing}", where=where)
-        try:
-            out.append(np.array([float(m[j]) for j in joint_names]))
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(
-                f"{label}: joint positions must be numbers", where=where
-            ) from exc
+        out.append(np.array([values[j] for j in joint_names]))
     return out[0], out[1]
 
 
@@ -336,21 +389,20 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
                 raise InvalidInputError(
                     "missing (or give request: a MoveIt MotionPlanRequest)", where=f'field "{k}"'
                 )
-        start, goal = doc["start"], doc["goal"]
+        start = read_vector(doc["start"], None, 'field "start"', JOINT_VALUE, what="joint values")
+        goal = read_vector(doc["goal"], None, 'field "goal"', JOINT_VALUE, what="joint values")
     start = robot.configuration(start, where='field "start"')
     goal = robot.configuration(goal, where='field "goal"')
     inflation = doc.get("inflation", "swept")
     if inflation not in INFLATION_MODES:
         raise InvalidInputError(
-            f"unknown inflation {inflation!r}; accepted: {list(INFLATION_MODES)}",
+            f"unknown inflation {short_repr(inflation)}; accepted: {list(INFLATION_MODES)}",
             where='field "inflation"',
         )
-    tl = doc.get("time_limit", 10.0)
-    if isinstance(tl, bool) or not isinstance(tl, (int, float)) or not np.isfinite(tl) or tl <= 0:
-        raise InvalidInputError("must be a positive number of seconds", where='field "time_limit"')
+    tl = read_number(doc.get("time_limit", 10.0), 'field "time_limit"', TIME_LIMIT)
     seed = doc.get("seed", 1)
-    if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int) or seed <= 0):
-        raise InvalidInputError("must be a positive integer", where='field "seed"')
+    if seed is not None:
+        seed = read_integer(seed, 'field "seed"', 1, TOL.max_seed)
     planner = doc.get("planner", "RRTConnect")
     if not isinstance(planner, str):
         raise InvalidInputError("must be a planner name", where='field "planner"')
@@ -362,7 +414,8 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
         method = "first_order"
     if method is not None and method not in ("rigorous", "first_order"):
         raise InvalidInputError(
-            f"unknown pose-bound method {method!r}; accepted: ['rigorous', 'first_order']",
+            f"unknown pose-bound method {short_repr(method)}; "
+            "accepted: ['rigorous', 'first_order']",
             where='field "method"',
         )
     return Task(
@@ -390,9 +443,8 @@ def load_task(path: str | Path) -> Task:
     except InvalidInputError as exc:
         if exc.where and exc.where.startswith(str(path)):
             raise
-        raise InvalidInputError(
-            str(exc), where=f"{path}: {exc.where}" if exc.where else str(path)
-        ) from None
+        # str(exc) already starts with exc.where: name the file once, in front
+        raise InvalidInputError(str(exc), where=str(path)) from None
 
 
 # ---------------------------------------------------------------------- running

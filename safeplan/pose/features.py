@@ -1,8 +1,11 @@
 """Sensed features: a model element (object frame) paired with a sensed datum.
 
 Theory section "Sensed features" (report sections 2-4). A feature is validated
-once, here, where it enters: finite values, unit vectors (non-unit ones are
-normalised), positive bounds, the right dimensions. Later stages trust it.
+once, here, where it enters, with the strict number reader of
+:mod:`safeplan.io.values`: numbers only (no booleans or strings), finite and within
+the limits of docs/formats.md ("Numbers and limits"), unit vectors (non-unit ones
+are normalised without overflow), positive bounds, the right dimensions. Later
+stages trust it.
 
 Kinds (``space="se3"``): ``face`` with ``normal`` (point and normal) or without
 (point only), ``edge`` with ``direction`` or without, ``vertex``. Kinds for
@@ -17,9 +20,19 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from safeplan.errors import InvalidInputError
+from safeplan.io.values import (
+    ANGLE_BOUND,
+    COORDINATE,
+    LENGTH_BOUND,
+    at_field,
+    describe,
+    read_direction,
+    read_number,
+    read_vector,
+    short_repr,
+)
 from safeplan.pose.kinds import FACE_POLAR, KINDS, KindModel
 from safeplan.pose.rotations import tilt_axes
-from safeplan.tolerances import TOL
 
 __all__ = ["Feature", "FeatureBatch", "group_features"]
 
@@ -30,55 +43,26 @@ _MODEL_FIELDS = {
 }
 
 
-def _floats(value, where_f: str, what: str) -> np.ndarray:
-    """``value`` as a float array; booleans, strings and unrepresentable numbers refused."""
-    try:
-        arr = np.asarray(value)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"expected {what}, got {value!r}", where=where_f) from exc
-    if arr.dtype.kind not in "iuf":
-        # bool, str, None, nested or too-large ints (object arrays) are not numbers
-        raise InvalidInputError(f"expected {what}, got {value!r}", where=where_f)
-    return arr.astype(float)
-
-
 def _vector(value, dim: int, where: str, name: str) -> np.ndarray:
-    where_f = f'{where}, field "{name}"'
-    arr = _floats(value, where_f, f"{dim} numbers")
-    if arr.shape != (dim,):
-        raise InvalidInputError(f"expected {dim} numbers, got shape {arr.shape}", where=where_f)
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError("values must be finite (no NaN or inf)", where=where_f)
-    return arr
+    return read_vector(value, dim, at_field(where, name), COORDINATE)
 
 
 def _unit_vector(value, dim: int, where: str, name: str) -> np.ndarray:
-    arr = _vector(value, dim, where, name)
-    big = float(np.max(np.abs(arr)))
-    if big < TOL.zero:
-        raise InvalidInputError("must be a non-zero vector", where=f'{where}, field "{name}"')
-    arr = arr / big  # scale first: the norm of a huge vector would overflow to inf
-    return arr / float(np.linalg.norm(arr))
+    return read_direction(value, dim, at_field(where, name))
 
 
 def _bound(value, count: int, where: str, name: str) -> np.ndarray:
-    where_f = f'{where}, field "bounds.{name}"'
+    where_f = at_field(where, f"bounds.{name}")
     if value is None:
         raise InvalidInputError(f"missing error bound {name!r}", where=where_f)
-    arr = _floats(value, where_f, f"a number or {count} numbers")
-    if arr.ndim == 0:
-        arr = np.full(count, float(arr))
-    if arr.shape != (count,):
-        raise InvalidInputError(
-            f"expected a number or {count} numbers, got shape {arr.shape}", where=where_f
-        )
-    if not np.all(np.isfinite(arr)):
-        raise InvalidInputError("bounds must be finite", where=where_f)
+    arr = read_vector(value, count, where_f, scalar=True)
     if np.any(arr <= 0):
         raise InvalidInputError(
-            "bounds must be positive (a zero bound is a perfect sensor)", where=where_f
+            f"bounds must be positive (a zero bound is a perfect sensor), got {describe(value)}",
+            where=where_f,
         )
-    return arr
+    quantity = ANGLE_BOUND if name == "tilt" else LENGTH_BOUND
+    return read_vector(value, count, where_f, quantity, scalar=True)
 
 
 @dataclass(frozen=True, eq=False)
@@ -158,7 +142,7 @@ class Feature:
         valid_kinds = ("face", "edge", "vertex") if space == "se3" else ("edge", "vertex")
         if kind not in valid_kinds:
             raise InvalidInputError(
-                f"unknown kind {kind!r} for space {space}; accepted: {list(valid_kinds)}",
+                f"unknown kind {short_repr(kind)} for space {space}; accepted: {list(valid_kinds)}",
                 where=f'{where}, field "kind"',
             )
         if "point" not in spec:
@@ -198,16 +182,8 @@ class Feature:
         model: dict[str, np.ndarray] = {}
         if kind == "face":
             model["m"] = _unit_vector(model_spec["normal"], dim, where, "model.normal")
-            off = model_spec["offset"]
-            try:
-                ok = not isinstance(off, bool) and np.isfinite(float(off))
-            except (TypeError, ValueError, OverflowError):
-                ok = False
-            if not ok or not isinstance(off, (int, float, np.integer, np.floating)):
-                raise InvalidInputError(
-                    "expected a finite number", where=f'{where}, field "model.offset"'
-                )
-            model["d"] = np.asarray(float(off))
+            off = read_number(model_spec["offset"], at_field(where, "model.offset"), COORDINATE)
+            model["d"] = np.asarray(off)
         elif kind == "edge":
             model["u"] = _vector(model_spec["point"], dim, where, "model.point")
             model["m"] = _unit_vector(model_spec["direction"], dim, where, "model.direction")
@@ -218,7 +194,7 @@ class Feature:
         tp = spec.get("tilt_param", "axes")
         if tp not in ("axes", "polar"):
             raise InvalidInputError(
-                f"unknown tilt_param {tp!r}; accepted: 'axes', 'polar'",
+                f"unknown tilt_param {short_repr(tp)}; accepted: 'axes', 'polar'",
                 where=f'{where}, field "tilt_param"',
             )
         if tp == "polar":
