@@ -98,8 +98,9 @@ def test_text_table_of_a_bounded_box(capsys):
 
 
 def test_text_marks_unbounded_axes_of_a_single_face(capsys):
-    code, out, _ = bounds(capsys, SINGLE)
-    assert code == EXIT_OK
+    code, out, err = bounds(capsys, SINGLE)
+    assert code == 3  # unbounded pose, as for every command (README, docs/formats.md)
+    assert err.strip() == "error: unbounded: the data leave 3 pose direction(s) free (listed above)"
     rows = table_rows(out)
     # a level face: offset along z and the two tilts are bounded, the slides and spin free
     for axis in ("dx", "dy", "wz"):
@@ -163,7 +164,7 @@ def test_json_document_of_a_bounded_box(capsys):
 
 def test_json_marks_unbounded_sides_with_null(capsys):
     code, out, _ = bounds(capsys, SINGLE, "--json")
-    assert code == EXIT_OK
+    assert code == 3
     doc = strict_json(out)
     assert doc["bounded"] is False
     ext = doc["extents"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from safeplan.cli.output import (
     add_method_argument,
@@ -29,7 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Compute and print the pose bounds; returns the exit code."""
+    """Compute and print the pose bounds; returns the exit code (3 when unbounded)."""
+    from safeplan.cli import EXIT_INCONSISTENT
     from safeplan.io.scenario import load_scenario
     from safeplan.pose import compute_pose_bounds
 
@@ -39,4 +41,13 @@ def run(args: argparse.Namespace) -> int:
         print_json(pose_bounds_json(pb))
     else:
         print(format_pose_bounds(pb))
+    P = pb.polytope
+    if not P.bounded:
+        # the extents are printed (with the free directions); the exit code says it too
+        k = P.free_directions.shape[0]
+        print(
+            f"error: unbounded: the data leave {k} pose direction(s) free (listed above)",
+            file=sys.stderr,
+        )
+        return EXIT_INCONSISTENT
     return 0
