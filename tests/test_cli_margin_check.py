@@ -136,3 +136,57 @@ def test_check_package_dir_and_errors(capsys, tmp_path):
         capsys, "check", DATA / "unbounded_scenario.json", "--scene", DATA / "scene_safe.json"
     )
     assert code == 3 and "unbounded" in err
+
+
+# ---------------------------------------------------------------------- frames
+def _in_frame(tmp_path, src, frame: str | None):
+    import json as _json
+
+    doc = _json.loads(src.read_text())
+    if frame is None:
+        doc.pop("frame", None)
+    else:
+        doc["frame"] = frame
+    out = tmp_path / f"scenario_{frame}.json"
+    out.write_text(_json.dumps(doc))
+    return out
+
+
+def test_check_refuses_data_and_scene_in_different_frames(tmp_path, capsys):
+    from safeplan.cli import EXIT_INVALID, main
+
+    hand = _in_frame(tmp_path, DATA / "box_scenario.json", "tool0")
+    code = main(["check", str(hand), "--scene", str(DATA / "scene_safe.json")])
+    err = capsys.readouterr().err
+    assert code == EXIT_INVALID
+    assert '"tool0"' in err and '"world"' in err and "--pose" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_check_places_the_data_frame_with_pose(tmp_path, capsys):
+    from safeplan.cli import EXIT_OK, EXIT_UNSAFE, main
+
+    hand = _in_frame(tmp_path, DATA / "box_scenario.json", "tool0")
+    scene = str(DATA / "scene_safe.json")
+    same = main(["check", str(DATA / "box_scenario.json"), "--scene", scene, "--json"])
+    doc_same = json.loads(capsys.readouterr().out)
+    ident = ["--pose", "0", "0", "0", "0", "0", "0", "1"]
+    assert main(["check", str(hand), "--scene", scene, "--json", *ident]) == same
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["frames"]["pose"] is True and doc["frames"]["scenario"] == "tool0"
+    assert doc["safe"] == doc_same["safe"]
+    # the hand frame placed 5 cm towards the wall: the verdict follows the placement
+    moved = main(
+        ["check", str(hand), "--scene", scene, "--pose", "0.05", "0", "0", "0", "0", "0", "1"]
+    )
+    capsys.readouterr()
+    assert same == EXIT_OK and moved == EXIT_UNSAFE
+
+
+def test_check_says_which_frame_it_assumed(tmp_path, capsys):
+    from safeplan.cli import main
+
+    unnamed = _in_frame(tmp_path, DATA / "box_scenario.json", None)
+    main(["check", str(unnamed), "--scene", str(DATA / "scene_safe.json")])
+    out = capsys.readouterr().out
+    assert 'the scenario names no frame: its data are taken in scene frame "world"' in out

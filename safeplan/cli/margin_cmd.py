@@ -65,7 +65,7 @@ def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str
         pose_method: ``"rigorous"`` or ``"first_order"`` (default: the scenario's).
 
     Returns:
-        ``(pose_bounds, model)``.
+        ``(pose_bounds, model, scenario)``.
 
     Raises:
         InvalidInputError: no object, planar scenario, bad file.
@@ -90,7 +90,7 @@ def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str
         )
     bounds = compute_pose_bounds(scen, chart="local", method=pose_method)
     model = MarginModel.build(bounds.polytope, shape, bounds.nominal.rotation, method)
-    return bounds, model
+    return bounds, model, scen
 
 
 def _scaled(directions: list[list[float]]) -> np.ndarray:
@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     """Compute and print the margins; returns the exit code."""
     from safeplan.margins import fibonacci_directions
 
-    _, model = load_margin_model(args.scenario, args.support, method_of(args))
+    _, model, _ = load_margin_model(args.scenario, args.support, method_of(args))
     if args.direction:
         labels = [None] * len(args.direction)
         report = model.margin(_scaled(args.direction))
