@@ -115,3 +115,11 @@ def test_unreachable_goal_times_out_as_status(tmp_path):
         assert res.min_clearance_m is None
     else:
         assert res.certified and res.path[-1][0] < 0.0
+
+
+def test_an_invalid_start_names_the_held_object_in_words():
+    from safeplan.planning.planner import _body_words
+
+    assert "<attached>" not in _body_words("<attached>_0")
+    assert "held object" in _body_words("<attached>_3")
+    assert _body_words("shelf") == '"shelf"'

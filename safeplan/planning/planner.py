@@ -180,7 +180,10 @@ def plan(
         why = robot.limit_violation(q)
         if why is None and not checker.is_valid_trusted(q):
             d, pair = checker.closest_pair(q)
-            why = f"in collision ({pair[0]} vs {pair[1]}, depth {-d:.3g} m)"
+            why = (
+                f"in collision: {_body_words(pair[0])} overlaps {_body_words(pair[1])} "
+                f"by {1e3 * -d:.3g} mm"
+            )
         if why is not None:
             return result(status, message=f"{name}: {why}")
 
@@ -218,3 +221,12 @@ def plan(
         certified=certificate.valid,
         clr=float(d.min()),
     )
+
+
+def _body_words(name: str) -> str:
+    """A collision body as a user knows it: the held object is not ``<attached>_0``."""
+    from safeplan.planning.validity import ATTACHED_NAME
+
+    if name.startswith(ATTACHED_NAME):
+        return "the held object (grown by its margin for the pose uncertainty)"
+    return f'"{name}"'
