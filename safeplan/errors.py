@@ -14,6 +14,7 @@ __all__ = [
     "PlanningError",
     "SafeplanError",
     "SingularChartError",
+    "SolverError",
     "UnboundedError",
 ]
 
@@ -68,6 +69,15 @@ class UnboundedError(SafeplanError):
     def __init__(self, message: str, free_directions=None) -> None:
         self.free_directions = free_directions
         super().__init__(message)
+
+
+class SolverError(SafeplanError):
+    """A numerical solver ended without an answer that proves anything.
+
+    Not a statement about the data: an LP status other than optimal, infeasible or
+    unbounded (after the retries of :class:`safeplan.adapters.highs_.ReusableLP`)
+    is reported as this, never as unboundedness or inconsistency.
+    """
 
 
 class SingularChartError(SafeplanError):

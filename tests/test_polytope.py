@@ -89,3 +89,24 @@ def test_an_lp_that_highs_dual_simplex_fails_is_solved_by_a_fallback():
     assert ans.value == pytest.approx(-ref.fun, rel=1e-9)
     P = PosePolytope(A, b, np.zeros(6), "local")
     assert np.all(np.isfinite(P.extents()))
+
+
+def test_an_lp_without_a_proof_is_a_solver_failure_never_unbounded(monkeypatch, capsys):
+    # failure injection: every HiGHS run (and every retry) ends without a proof
+    from pathlib import Path
+
+    from safeplan.adapters.highs_ import LPAnswer, ReusableLP
+    from safeplan.cli import EXIT_INTERNAL, main
+    from safeplan.errors import SolverError
+
+    P = bounds_for(1, FEATURE_SETS["faces"])[1].first_order_polytope
+    _ = P.chebyshev
+    monkeypatch.setattr(
+        ReusableLP, "maximize", lambda self, c: LPAnswer("unknown", np.nan, np.full(self.n, np.nan))
+    )
+    with pytest.raises(SolverError, match="no verdict"):
+        P.extents()
+    demo = Path(__file__).resolve().parents[1] / "safeplan" / "data" / "demo" / "contacts.json"
+    assert main(["bounds", str(demo), "--method", "first-order"]) == EXIT_INTERNAL
+    err = capsys.readouterr().err
+    assert err.startswith("error: solver failure:") and "unbounded" not in err

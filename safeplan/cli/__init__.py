@@ -38,6 +38,7 @@ from safeplan.errors import (
     InvalidInputError,
     MissingExtraError,
     SafeplanError,
+    SolverError,
     UnboundedError,
 )
 
@@ -141,6 +142,9 @@ def _run(argv: Sequence[str] | None) -> int:
     except MissingExtraError as exc:
         _say(f"error: {exc}")
         return EXIT_EXTRA
+    except SolverError as exc:  # no proof either way: not the user's input, not a verdict
+        _say(f"error: solver failure: {exc}")
+        return EXIT_INTERNAL
     except SafeplanError as exc:  # PlanningError and any other of ours
         _say(f"error: {exc}")
         return EXIT_INVALID

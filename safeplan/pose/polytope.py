@@ -19,6 +19,7 @@ from safeplan.errors import (
     InconsistentDataError,
     InvalidInputError,
     SafeplanError,
+    SolverError,
     UnboundedError,
 )
 from safeplan.tolerances import TOL
@@ -241,9 +242,9 @@ class PosePolytope:
                 "the pose constraints are contradictory: no pose satisfies all sensed data"
             )
         if ans.status != "optimal":
-            raise InconsistentDataError(
-                "could not establish that the pose constraints are feasible "
-                f"(LP status {ans.status})"
+            raise SolverError(
+                "the LP solver could not establish whether the pose constraints are "
+                f"feasible (status {ans.status}, after retries): no verdict is given"
             )
         return ans.x[:-1], max(float(ans.x[-1]), 0.0)
 
@@ -284,7 +285,10 @@ class PosePolytope:
         if rec.status == "optimal" and rec.value > TOL.null_space:
             return np.inf
         _ = self.chebyshev  # raises if empty
-        raise UnboundedError(f"the LP solver gave no answer for direction {c.tolist()}")
+        raise SolverError(
+            f"the LP solver gave no answer for direction {c.tolist()} (after retries): "
+            "no verdict is given"
+        )
 
     def extent(self, c: ArrayLike) -> tuple[float, float]:
         """Min and max of ``c . x`` over the polytope (``-inf`` / ``inf`` when unbounded)."""
