@@ -13,6 +13,7 @@ __all__ = [
     "MissingExtraError",
     "PlanningError",
     "SafeplanError",
+    "SafeplanWarning",
     "SingularChartError",
     "SolverError",
     "UnboundedError",
@@ -93,3 +94,7 @@ class MissingExtraError(SafeplanError, ImportError):
 
     def __init__(self, what: str, extra: str) -> None:
         super().__init__(f"{what} needs the optional extra: pip install 'safeplan[{extra}]'")
+
+
+class SafeplanWarning(UserWarning):
+    """An input that is valid but probably not what was meant (e.g. degrees given as radians)."""

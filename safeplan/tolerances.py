@@ -54,6 +54,7 @@ class Tolerances:
         max_file_bytes: largest input file.
         max_nesting: deepest nesting of lists and mappings in an input document.
         max_document_nodes: most values (after YAML aliases) in one input document.
+        tilt_bound_warn_rad: tilt bound above which a warning asks whether degrees were meant.
     """
 
     zero: float = 1e-12
@@ -94,6 +95,7 @@ class Tolerances:
     max_file_bytes: int = 100_000_000
     max_nesting: int = 100
     max_document_nodes: int = 1_000_000
+    tilt_bound_warn_rad: float = 0.35
 
 
 TOL = Tolerances()

@@ -634,3 +634,24 @@ def test_fuzz_junk_feature_raises_only_invalid_input(spec, space):
 def test_fuzz_mutated_feature_raises_only_invalid_input(case):
     name, spec = case
     _check_feature_or_invalid(spec, space_of(name))
+
+
+def test_a_tilt_bound_that_looks_like_degrees_is_warned_about():
+    import warnings
+
+    from safeplan.errors import SafeplanWarning
+    from safeplan.pose import Feature
+
+    spec = {
+        "kind": "face",
+        "model": {"normal": [0, 0, 1], "offset": 0.025},
+        "point": [0, 0, 0.025],
+        "normal": [0, 0, 1],
+        "bounds": {"offset": 1e-3, "tilt": 1.0},
+    }
+    with pytest.warns(SafeplanWarning, match=r"bounds\.tilt.*radians, not degrees"):
+        Feature.from_dict(spec, 0)
+    spec["bounds"]["tilt"] = 0.01
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Feature.from_dict(spec, 0)

@@ -14,12 +14,13 @@ Kinds (``space="se3"``): ``face`` with ``normal`` (point and normal) or without
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from safeplan.errors import InvalidInputError
+from safeplan.errors import InvalidInputError, SafeplanWarning
 from safeplan.io.values import (
     ANGLE_BOUND,
     COORDINATE,
@@ -33,6 +34,7 @@ from safeplan.io.values import (
 )
 from safeplan.pose.kinds import FACE_POLAR, KINDS, KindModel
 from safeplan.pose.rotations import tilt_axes
+from safeplan.tolerances import TOL
 
 __all__ = ["Feature", "FeatureBatch", "group_features"]
 
@@ -62,7 +64,16 @@ def _bound(value, count: int, where: str, name: str) -> np.ndarray:
             where=where_f,
         )
     quantity = ANGLE_BOUND if name == "tilt" else LENGTH_BOUND
-    return read_vector(value, count, where_f, quantity, scalar=True)
+    arr = read_vector(value, count, where_f, quantity, scalar=True)
+    if name == "tilt" and np.any(arr > TOL.tilt_bound_warn_rad):
+        warnings.warn(
+            f"{where_f}: a tilt bound of {float(np.max(arr)):.3g} rad "
+            f"({np.degrees(float(np.max(arr))):.3g} deg) is unusually large: bounds are "
+            "radians, not degrees",
+            SafeplanWarning,
+            stacklevel=2,
+        )
+    return arr
 
 
 @dataclass(frozen=True, eq=False)
