@@ -125,6 +125,8 @@ def _transform(T: ArrayLike, where: str) -> np.ndarray:
     R = T[:3, :3]
     if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
         raise InvalidInputError("the rotation part is not a rotation matrix", where)
+    if np.any(T[3] != (0.0, 0.0, 0.0, 1.0)):
+        raise InvalidInputError(f"the last row must be 0 0 0 1, got {T[3].tolist()}", where)
     return T
 
 
@@ -216,6 +218,15 @@ def check_clearance(
     """
     from safeplan.adapters import fcl_
 
+    if not isinstance(model, MarginModel):
+        raise InvalidInputError(
+            f"expected a MarginModel, got {type(model).__name__}", "check_clearance(model)"
+        )
+    if not isinstance(scene, Scene):
+        raise InvalidInputError(
+            f"expected a Scene (safeplan.collision.load_scene), got {type(scene).__name__}",
+            "check_clearance(scene)",
+        )
     T_obj = _transform(T_world_object, "T_world_object")
     # reference frame rotation: R_world_obj = R_world_ref R_nom
     R_ref_world = model.R_nominal @ T_obj[:3, :3].T

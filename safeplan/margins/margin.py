@@ -224,6 +224,19 @@ class MarginModel:
             InconsistentDataError: the polytope is empty.
             UnboundedError: the rotation part is unbounded (or, for vertices, any part).
         """
+        from safeplan.pose.polytope import PosePolytope
+
+        if not isinstance(polytope, PosePolytope):
+            raise InvalidInputError(
+                f"expected a PosePolytope, got {type(polytope).__name__}",
+                "MarginModel.build(polytope)",
+            )
+        if not isinstance(shape, Shape):
+            raise InvalidInputError(
+                f"expected a Shape (safeplan.geometry: Box, Sphere, Mesh, ...), got "
+                f"{type(shape).__name__}",
+                "MarginModel.build(shape)",
+            )
         if method not in METHODS:
             raise InvalidInputError(
                 f'unknown margin method "{method}" (accepted: {", ".join(METHODS)})'

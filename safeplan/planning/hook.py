@@ -66,6 +66,16 @@ class SafetyChecker:
         attached: AttachedObject | None = None,
         settings: CertificationSettings | None = None,
     ) -> None:
+        if not isinstance(robot, RobotModel):
+            raise InvalidInputError(
+                f"expected a RobotModel (safeplan.planning.robots), got {type(robot).__name__}",
+                "SafetyChecker(robot)",
+            )
+        if attached is not None and not isinstance(attached, AttachedObject):
+            raise InvalidInputError(
+                f"expected an AttachedObject or None, got {type(attached).__name__}",
+                "SafetyChecker(attached)",
+            )
         self.robot = robot
         self.validity = ValidityChecker(robot, obstacles, attached)
         self.motion = MotionCertifier(self.validity, settings)

@@ -286,7 +286,19 @@ def compute_pose_bounds(
         nominal = nominal or scen.nominal
         radius = scen.object_radius_m
         method = method or getattr(scen, "method", None)
+    if isinstance(features, (str, bytes, Feature)) or not hasattr(features, "__iter__"):
+        raise InvalidInputError(
+            f"expected a sequence of Feature or a Scenario, got {type(features).__name__}",
+            where="compute_pose_bounds(features)",
+        )
     features = tuple(features)
+    bad = [i for i, f in enumerate(features) if not isinstance(f, Feature)]
+    if bad:
+        raise InvalidInputError(
+            f"item {bad[0]} is a {type(features[bad[0]]).__name__}, not a Feature "
+            "(build them with Feature.from_dict)",
+            where="compute_pose_bounds(features)",
+        )
     method = method or "rigorous"
     if method not in METHODS:
         raise InvalidInputError(
