@@ -19,7 +19,7 @@ def test_margin_default_table(capsys):
     assert code == 0
     for label in ("+x", "-x", "+y", "-y", "+z", "-z"):
         assert f"\n{label} [" in out
-    assert "over 1000 directions" in out and "padding (max margin" in out
+    assert "over 1006 directions (the 6 above and 1000" in out and "padding (max margin" in out
 
 
 def test_margin_json(capsys):
@@ -51,7 +51,9 @@ def test_margin_json_default_has_summary(capsys):
     code, out, _ = _run(capsys, "margin", DATA / "cylinder_scenario.json", "--json")
     doc = json.loads(out)
     assert code == 0 and len(doc["directions"]) == 6
-    assert doc["sphere"]["count"] == 1000 and doc["sphere"]["max_m"] <= doc["padding_m"]
+    assert doc["sphere"]["count"] == 1006 and doc["sphere"]["max_m"] <= doc["padding_m"]
+    # the summary's min is never above a margin printed next to it
+    assert doc["sphere"]["min_m"] <= min(d["margin_m"] for d in doc["directions"])
 
 
 def test_margin_lp_method_and_mesh(capsys):

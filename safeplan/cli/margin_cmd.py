@@ -122,8 +122,10 @@ def run(args: argparse.Namespace) -> int:
         sphere = None
     else:
         labels = [name for name, _ in _AXES]
-        report = model.margin(np.array([d for _, d in _AXES]))
-        sphere = model.margin(fibonacci_directions(SPHERE_DIRECTIONS))
+        axes = np.array([d for _, d in _AXES])
+        report = model.margin(axes)
+        # the summary covers the printed axes too: its min is never above one shown
+        sphere = model.margin(np.vstack([axes, fibonacci_directions(SPHERE_DIRECTIONS)]))
     try:
         pad = model.padding
         pad_note = None
@@ -160,7 +162,9 @@ def run(args: argparse.Namespace) -> int:
     if sphere is not None:
         s = _sphere_summary(sphere)
         print(
-            f"over {s['count']} directions: min {1e3 * s['min_m']:.3f} mm along "
+            f"over {s['count']} directions (the {len(_AXES)} above and "
+            f"{s['count'] - len(_AXES)} spread over the sphere): "
+            f"min {1e3 * s['min_m']:.3f} mm along "
             f"{np.round(s['argmin'], 3).tolist()}, max {1e3 * s['max_m']:.3f} mm along "
             f"{np.round(s['argmax'], 3).tolist()}"
         )
