@@ -408,3 +408,21 @@ def test_console_script_exit_codes(tmp_path, capsys):
     assert inconsistent.returncode == EXIT_INCONSISTENT
     assert "inconsistent data" in inconsistent.stderr
     assert "Traceback" not in inconsistent.stderr
+
+
+def test_a_rotation_extent_beyond_half_a_turn_is_warned_about(tmp_path, capsys):
+    import warnings
+
+    from safeplan.errors import SafeplanWarning
+
+    feats = [
+        {"kind": "vertex", "model": {"point": p}, "point": p, "bounds": {"position": 0.2}}
+        for p in ([0.05, 0.05, 0.05], [-0.05, 0.05, 0.05], [0.05, -0.05, 0.05], [0.05, 0.05, -0.05])
+    ]
+    path = tmp_path / "wide.json"
+    path.write_text(json.dumps({"features": feats}))
+    with pytest.warns(SafeplanWarning, match="exceeds half a turn"):
+        assert bounds(capsys, path)[0] == EXIT_OK
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert bounds(capsys, BOX)[0] == EXIT_OK

@@ -50,4 +50,26 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return EXIT_INCONSISTENT
+    _warn_half_turn(pb)
     return 0
+
+
+def _warn_half_turn(pb) -> None:
+    """Warn when a rotation extent exceeds half a turn: the bounds were probably degrees."""
+    import warnings
+
+    import numpy as np
+
+    from safeplan.errors import SafeplanWarning
+
+    P = pb.polytope
+    rot = list(pb.chart(P.chart).angular_axes)
+    ext = P.extents()[rot]
+    widest = float(np.max(ext[:, 1] - ext[:, 0]))
+    if widest > np.pi:
+        warnings.warn(
+            f"a rotation extent of {np.degrees(widest):.0f} deg exceeds half a turn: "
+            "the linearisation means little there (bounds are metres and radians)",
+            SafeplanWarning,
+            stacklevel=2,
+        )
