@@ -114,3 +114,20 @@ def test_malformed_task_file_and_urdf(demo_dir):
     doc = {**_demo_doc(demo_dir), "robot": {"urdf": "bad.urdf"}}
     with pytest.raises((PlanningError, InvalidInputError), match=r"bad\.urdf"):
         load_task(_write(demo_dir, doc))
+
+
+def test_a_mistyped_grasp_link_is_named_before_any_frame_check(tmp_path):
+    # the demo's sensing file names frame tool0: the typo, not the frame, is the culprit
+    from pathlib import Path
+
+    from safeplan.errors import InvalidInputError
+    from safeplan.planning.task import load_task
+
+    demo = Path(__file__).resolve().parents[1] / "safeplan" / "data" / "demo"
+    text = (demo / "task.yaml").read_text().replace("link: tool0", "link: tool_0")
+    text = text.replace("scene: scene.yaml", f"scene: {demo / 'scene.yaml'}")
+    text = text.replace("sensing: contacts.json", f"sensing: {demo / 'contacts.json'}")
+    path = tmp_path / "task.yaml"
+    path.write_text(text)
+    with pytest.raises(InvalidInputError, match=r"grasp.link.*no link or frame 'tool_0'"):
+        load_task(path)

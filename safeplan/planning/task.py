@@ -294,7 +294,7 @@ def read_motion_request(
     return out[0], out[1]
 
 
-def _grasp(spec, base: Path) -> Grasp:
+def _grasp(spec, base: Path, robot=None) -> Grasp:
     from safeplan.geometry import shape_from_spec
     from safeplan.io.scenario import load_scenario, scenario_from_dict
 
@@ -310,6 +310,14 @@ def _grasp(spec, base: Path) -> Grasp:
     link = spec.get("link")
     if not isinstance(link, str) or not link:
         raise InvalidInputError("the holding link's name is required", where='field "grasp.link"')
+    if robot is not None:
+        # before any frame check: a mistyped link is the real culprit
+        try:
+            robot.frame(link)
+        except InvalidInputError as exc:
+            raise InvalidInputError(
+                str(exc).removeprefix(f"{exc.where}: "), where='field "grasp.link"'
+            ) from None
     sensing = spec.get("sensing")
     if isinstance(sensing, Mapping):
         scen = scenario_from_dict(sensing, base)
@@ -368,7 +376,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
             scene = scene_from_dict(doc["scene"], base, source="task scene")
         else:
             scene = load_scene(_resolve(base, doc["scene"], 'field "scene"'))
-    grasp = _grasp(doc["grasp"], base) if doc.get("grasp") is not None else None
+    grasp = _grasp(doc["grasp"], base, robot) if doc.get("grasp") is not None else None
     if grasp is not None:
         robot.frame(grasp.link)  # raises if the link does not exist
         known = set(robot.link_names)
