@@ -426,3 +426,13 @@ def test_a_rotation_extent_beyond_half_a_turn_is_warned_about(tmp_path, capsys):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert bounds(capsys, BOX)[0] == EXIT_OK
+
+
+def test_table_cells_keep_their_width_for_large_values():
+    from safeplan.cli.output import table_cell
+
+    for v in (0.0, -1.5, 12345.678901, -1e7, 1e7, 9.87654321e12, float("inf"), float("-inf")):
+        cell = table_cell(v)
+        assert len(cell) == 12 and cell[0] == " ", cell
+    assert table_cell(-1.0198) == "     -1.0198"
+    assert table_cell(float("nan")).strip() == "unbounded"

@@ -43,6 +43,7 @@ __all__ = [
     "one_line",
     "pose_bounds_json",
     "print_json",
+    "table_cell",
     "write_atomic",
 ]
 
@@ -393,6 +394,20 @@ def pose_bounds_json(pb: PoseBounds) -> dict:
     }
 
 
+def table_cell(value: float, width: int = 12) -> str:
+    """A right-aligned number of ``width`` characters (at least one space before it).
+
+    Four decimals where they fit, else five significant digits, so large values
+    keep the columns aligned; non-finite values read ``unbounded``.
+    """
+    if not np.isfinite(value):
+        return f"{'unbounded':>{width}}"
+    text = f"{value:.4f}"
+    if len(text) > width - 1:
+        text = f"{value:.5g}"
+    return f"{text:>{width}}"
+
+
 def format_pose_bounds(pb: PoseBounds) -> str:
     """Human-readable nominal pose and extent table (mm and degrees)."""
     P = pb.polytope_in_chart
@@ -417,8 +432,7 @@ def format_pose_bounds(pb: PoseBounds) -> str:
     for i, name in enumerate(P.axis_names):
         unit, k = ("deg", np.degrees(1.0)) if i in ang else ("mm", 1000.0)
         lo, hi = ext[i]
-        slo = f"{lo * k:12.4f}" if np.isfinite(lo) else f"{'unbounded':>12}"
-        shi = f"{hi * k:12.4f}" if np.isfinite(hi) else f"{'unbounded':>12}"
+        slo, shi = table_cell(lo * k), table_cell(hi * k)
         lines.append(f"{name:<8}{unit:<6}{slo}{shi}")
     if not P.bounded:
         lines.append("")
