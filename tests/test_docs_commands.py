@@ -42,7 +42,7 @@ def _dotted_names() -> list[tuple[str, str]]:
 
 
 @pytest.mark.parametrize(("doc", "cmd"), _code_lines())
-def test_documented_commands_run(doc, cmd, capsys, monkeypatch, tmp_path):
+def test_documented_commands_run(doc, cmd, capsys, monkeypatch):
     monkeypatch.chdir(ROOT)
     argv = shlex.split(cmd)[1:]
     code = main(argv)

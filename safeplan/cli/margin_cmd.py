@@ -93,20 +93,6 @@ def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str
     return bounds, model, scen
 
 
-def _scaled(directions: list[list[float]]) -> np.ndarray:
-    """The ``--direction`` rows divided by their largest component (same directions).
-
-    Huge components (``1e308``) would overflow the norm and read as zero; rows that
-    are zero or not finite are left for the margin model to reject by index.
-    """
-    D = np.array(directions, dtype=float)
-    with np.errstate(invalid="ignore"):
-        scale = np.max(np.abs(D), axis=1)
-    ok = np.isfinite(scale) & (scale > 0.0)
-    D[ok] /= scale[ok, None]
-    return D
-
-
 def _mm(v: float) -> str:
     return f"{1e3 * v:10.3f}"
 
@@ -118,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
     _, model, _ = load_margin_model(args.scenario, args.support, method_of(args))
     if args.direction:
         labels = [None] * len(args.direction)
-        report = model.margin(_scaled(args.direction))
+        report = model.margin(np.array(args.direction, dtype=float))
         sphere = None
     else:
         labels = [name for name, _ in _AXES]

@@ -101,9 +101,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.json is not None and args.json != "-":
         check_writable(args.json)  # before planning, not after
-    task = load_task(args.task)
-    if args.seed is None:  # the task file's seed goes to OMPL as well
-        check_seed(task.seed, where=f'{args.task}, field "seed"')
+    task = load_task(args.task)  # validates the file's seed in the same range
     if args.planner is not None:
         task = replace(task, planner=args.planner)
     result = run_task(

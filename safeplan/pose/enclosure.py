@@ -624,6 +624,11 @@ def _centroid_basis(batches: Sequence[FeatureBatch], chart: Chart) -> np.ndarray
     return np.linalg.inv(Ti)
 
 
+def _paired(A: np.ndarray, side: np.ndarray) -> bool:
+    """Every upper wall of ``A`` has its exact opposite (``side``: +1 upper, -1 lower)."""
+    return side.shape[0] == A.shape[0] and np.array_equal(A[side > 0], -A[side < 0])
+
+
 def _slab_basis(
     P1: PosePolytope, side: np.ndarray, T: np.ndarray | None
 ) -> tuple[np.ndarray | None, bool]:
@@ -646,7 +651,7 @@ def _slab_basis(
 
     A, b, x0 = P1.A, P1.b, P1.x_nominal
     n = A.shape[1]
-    if side.shape[0] != A.shape[0] or not np.array_equal(A[side > 0], -A[side < 0]):
+    if not _paired(A, side):
         return None, False
     N = A[side > 0]
     V = None
@@ -692,7 +697,7 @@ def _first_order_reach(
     """
     A, b, x0 = P1.A, P1.b, P1.x_nominal
     n = A.shape[1]
-    if side.shape[0] != A.shape[0] or not np.array_equal(A[side > 0], -A[side < 0]):
+    if not _paired(A, side):
         return None
     # singular values through the Gram matrix: its eigenvalues are good to ~1e-16 of
     # the largest, which resolves s_min far above PosePolytope's TOL.null_space test

@@ -300,6 +300,11 @@ class PosePolytope:
 
     def extents(self) -> np.ndarray:
         """(n, 2) min and max of each chart coordinate (absolute, not deviations)."""
+        return self._extents.copy()
+
+    @cached_property
+    def _extents(self) -> np.ndarray:
+        # 2n LPs, asked for by the table, the JSON and the warnings alike: solved once
         return np.array([self.extent(e) for e in np.eye(self.n)])
 
     @cached_property
