@@ -1,4 +1,14 @@
-"""``safeplan check SCENARIO --scene SCENE``: clearance of the object at its nominal pose.
+"""``safeplan check``: clearance of a sensed object, wherever it really is.
+
+Two forms:
+
+- ``safeplan check SCENARIO --scene SCENE [--pose X Y Z QX QY QZ QW]``: the object at
+  its nominal pose, the scenario's frame placed in the scene's frame by ``--pose``
+  (required when the two files name different frames).
+- ``safeplan check TASK --at start|goal|J1 J2 ...``: the task's robot, grasp and scene;
+  the held object placed by forward kinematics at that configuration, and the robot
+  checked too (links against the scene and each other, the held object, grown by its
+  margins as the planner grows it, against the links it may not touch).
 
 Exit codes: 0 safe (proven for every pose of the polytope), 1 unsafe or colliding,
 2 invalid input, 3 inconsistent data or unbounded pose (the full list is in
@@ -20,14 +30,26 @@ from safeplan.cli.output import (
 )
 from safeplan.errors import InvalidInputError
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "print_obstacle_table", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register ``check`` arguments."""
-    parser.add_argument("scenario", help="scenario file (JSON or YAML) with an 'object'")
     parser.add_argument(
-        "--scene", required=True, help="scene file (safeplan JSON/YAML or MoveIt PlanningScene)"
+        "scenario",
+        help="scenario file (JSON or YAML) with an 'object'; with --at, a task file",
+    )
+    parser.add_argument(
+        "--scene",
+        help="scene file (safeplan JSON/YAML or MoveIt PlanningScene); required for a "
+        "scenario, replaces the task's scene with --at",
+    )
+    parser.add_argument(
+        "--at",
+        nargs="+",
+        metavar="Q",
+        help="check a task file's held object and robot at a configuration: 'start', "
+        "'goal' or the joint values J1 J2 ... (rad or m, in the robot's joint order)",
     )
     parser.add_argument(
         "--package-dir",
@@ -50,6 +72,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _mm(v) -> str:
     return "         -" if v is None else f"{1e3 * v:10.3f}"
+
+
+def print_obstacle_table(report) -> None:
+    """The per-obstacle table of a :class:`~safeplan.collision.ClearanceReport`."""
+    print(
+        f"{'obstacle':<20}{'status':<11}{'test':<13}{'dist mm':>10}{'gap mm':>10}"
+        f"{'margin mm':>10}{'slack mm':>10}"
+    )
+    for o in report.obstacles:
+        print(
+            f"{o.name[:19]:<20}{o.status:<11}{o.decided_by:<13}{_mm(o.distance_m)}"
+            f"{_mm(o.gap_m)}{_mm(o.margin_m)}{_mm(o.slack_m)}"
+        )
 
 
 def _placement(args: argparse.Namespace, data_frame: str | None, scene_frame: str):
@@ -83,11 +118,34 @@ def _placement(args: argparse.Namespace, data_frame: str | None, scene_frame: st
     return np.eye(4), {"scenario": data_frame, "scene": scene_frame, "pose": False, "note": note}
 
 
+def _refuse_task_file(path: str) -> None:
+    """A task file given as a scenario gets a pointer to ``--at``, not an unknown-field error."""
+    from safeplan.io.files import read_document
+
+    doc = read_document(path)
+    if isinstance(doc, dict) and "robot" in doc and ("grasp" in doc or "scene" in doc):
+        raise InvalidInputError(
+            "this is a task file (it names a robot): check it at a configuration with "
+            "--at start, --at goal or --at J1 J2 ...",
+            where=path,
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the clearance check and print the report; 0 when safe, 1 otherwise."""
     from safeplan.cli.margin_cmd import load_margin_model
     from safeplan.collision import check_clearance, load_scene
 
+    if args.at is not None:
+        from safeplan.cli.check_task import run_at
+
+        return run_at(args)
+    if args.scene is None:
+        raise InvalidInputError(
+            "--scene SCENE is required (or give a task file and --at start|goal|J1 J2 ...)",
+            where="check",
+        )
+    _refuse_task_file(args.scenario)
     scene = load_scene(args.scene, package_dirs=args.package_dir)
     bounds, model, scen = load_margin_model(args.scenario, pose_method=method_of(args))
     T_scene_data, frames = _placement(args, scen.frame, scene.frame)
@@ -99,15 +157,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
         print(f"frames: {frames['note']}")
         print(guarantee_line(model.polytope))
-        print(
-            f"{'obstacle':<20}{'status':<11}{'test':<13}{'dist mm':>10}{'gap mm':>10}"
-            f"{'margin mm':>10}{'slack mm':>10}"
-        )
-        for o in report.obstacles:
-            print(
-                f"{o.name[:19]:<20}{o.status:<11}{o.decided_by:<13}{_mm(o.distance_m)}"
-                f"{_mm(o.gap_m)}{_mm(o.margin_m)}{_mm(o.slack_m)}"
-            )
+        print_obstacle_table(report)
         if report.safe:
             print("verdict: SAFE: clear of every obstacle at every pose consistent with the data")
         else:
