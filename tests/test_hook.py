@@ -68,3 +68,56 @@ def test_clearance(checker):
     checker.reset_counters()
     checker.is_valid(np.zeros(6))
     assert checker.state_checks == 1 and checker.motion_checks == 0
+
+
+def _dense_min(checker, a, b, n):
+    t = np.linspace(0.0, 1.0, n)
+    return min(checker.clearance(a + (b - a) * x) for x in t)
+
+
+def test_path_clearance_brackets_the_minimum_between_samples(checker):
+    tol = checker.motion.settings.clearance_tol_m
+    rng = np.random.default_rng(11)
+    robot = checker.robot
+    checked = 0
+    while checked < 4:
+        a, b = rng.uniform(0.5 * robot.lower, 0.5 * robot.upper, (2, 6))
+        if not checker.check_motion(a, b):
+            continue
+        checked += 1
+        pc = checker.path_clearance([a, b])
+        assert pc.lower_m <= pc.upper_m <= pc.lower_m + tol + 1e-12
+        assert pc.pair is not None and all(isinstance(n, str) for n in pc.pair)
+        # every configuration on the edge is at least lower_m clear, and the endpoints'
+        # clearances bound the minimum from above
+        dense = _dense_min(checker, a, b, 2001)
+        assert pc.lower_m <= dense + 1e-12
+        assert pc.upper_m <= min(checker.clearance(a), checker.clearance(b)) + 1e-12
+        # the bracket holds the minimum a much finer search finds near the argmin
+        t = np.linspace(0.0, 1.0, 401)
+        d = np.array([checker.clearance(a + (b - a) * x) for x in t])
+        k = int(np.argmin(d))
+        lo, hi = t[max(k - 1, 0)], t[min(k + 1, 400)]
+        fine = min(checker.clearance(a + (b - a) * x) for x in np.linspace(lo, hi, 801))
+        assert pc.lower_m <= fine + 1e-12
+        assert fine >= pc.upper_m - tol - 1e-9
+
+
+def test_path_clearance_is_below_a_sampled_minimum_that_misses_the_dip(checker):
+    # a swing past the table: samples every 0.02 rad step over the minimum
+    path = np.array([[0.0, 0.9, 0.6, 0.0, 0.0, 0.0], [0.0, 0.3, 0.3, 0.0, 0.3, 0.0]])
+    if not checker.certify_path(path).valid:
+        pytest.skip("the reference swing is not free with this fixture")
+    pc = checker.path_clearance(path)
+    _, d = checker.clearance_profile(path, 0.02)
+    assert pc.lower_m <= d.min() + 1e-12
+    single = checker.path_clearance(path[:1])
+    assert single.lower_m == single.upper_m == pytest.approx(checker.clearance(path[0]))
+
+
+def test_path_clearance_input_errors(checker):
+    with pytest.raises(InvalidInputError, match=r"path: expected an \(m, 6\) array"):
+        checker.path_clearance(np.zeros((2, 5)))
+    empty = SafetyChecker(arm6(), (), None)
+    pc = empty.path_clearance(np.zeros((2, 6)))
+    assert pc.lower_m <= pc.upper_m

@@ -64,7 +64,7 @@ def format_run(run) -> str:
     if r.solved:
         lines.append(
             f"path: {len(r.path)} waypoints   certified: {'yes' if r.certified else 'NO'}   "
-            f"min clearance: {r.min_clearance_m * 1000:.2f} mm"
+            f"min clearance: {r.min_clearance_m * 1000:.3f} mm (whole path, edges included)"
         )
         lines.append(
             f"time: planning {r.planning_time_s:.3f} s, "

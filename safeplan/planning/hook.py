@@ -2,8 +2,9 @@
 
 Section 4 of the planning issue. :class:`SafetyChecker` wraps the state checker
 (:mod:`.validity`) and the certified motion validator (:mod:`.motion`) behind
-four calls that any planner can use, OMPL or not: ``is_valid(q)``,
-``check_motion(q1, q2)``, ``certify_path(path)`` and ``clearance(q)``. Inputs are
+calls that any planner can use, OMPL or not: ``is_valid(q)``,
+``check_motion(q1, q2)``, ``certify_path(path)``, ``clearance(q)`` and
+``path_clearance(path)`` (the minimum over the whole path, edges included). Inputs are
 validated here; the ``*_trusted`` variants skip that for planner callbacks.
 """
 
@@ -22,7 +23,7 @@ from safeplan.planning.motion import CertificationSettings, MotionCertifier
 from safeplan.planning.robot_model import RobotModel
 from safeplan.planning.validity import ValidityChecker
 
-__all__ = ["PathCertificate", "SafetyChecker"]
+__all__ = ["PathCertificate", "PathClearance", "SafetyChecker"]
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,22 @@ class PathCertificate:
     edges: int
     first_invalid_edge: int | None
     message: str
+
+
+@dataclass(frozen=True)
+class PathClearance:
+    """The smallest clearance over a path, edges included.
+
+    Attributes:
+        lower_m: certified lower bound on the smallest signed distance (m) between any
+            checked pair anywhere on the path (the path's ``min_clearance_m``).
+        upper_m: a distance FCL found on the path (the minimum is at most this).
+        pair: the two bodies at ``upper_m``, or None when nothing is checked.
+    """
+
+    lower_m: float
+    upper_m: float
+    pair: tuple[str, str] | None
 
 
 class SafetyChecker:
@@ -165,6 +182,32 @@ class SafetyChecker:
         q = self.robot.configuration(q, "q")
         d, p = self.validity.clearance(q)
         return d, (self.validity.pair_label(p) if p >= 0 else None)
+
+    def path_clearance(self, path: ArrayLike) -> PathClearance:
+        """The smallest clearance over a whole path, edges included, bracketed.
+
+        Each straight edge is searched by :meth:`MotionCertifier.min_clearance` (branch
+        and bound on certified motion bounds), so the minimum between samples is not
+        missed: the true minimum over the path lies in ``[lower_m, upper_m]``.
+
+        Raises:
+            InvalidInputError: not an (m, dof) array of finite values with m >= 1.
+        """
+        P = self._path(path)
+        budget = self.motion.settings.max_evaluations
+        lower, upper, pair = np.inf, np.inf, -1
+        if len(P) == 1:
+            upper, pair = self.validity.clearance(P[0])
+            lower = upper
+        for a, b in itertools.pairwise(P):
+            before = self.motion.evaluations
+            lo, up, p = self.motion.min_clearance(a, b, upper, budget)
+            budget = max(budget - (self.motion.evaluations - before), 0)
+            lower = min(lower, lo)
+            if p >= 0:
+                upper, pair = up, p
+        names = self.validity.pair_label(pair) if pair >= 0 else None
+        return PathClearance(float(lower), float(upper), names)
 
     def clearance_profile(
         self, path: ArrayLike, step_rad: float = 0.02

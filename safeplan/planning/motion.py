@@ -69,12 +69,15 @@ class CertificationSettings:
         max_evaluations: configurations evaluated for one edge before giving up (reject).
         cache_size: configurations whose body poses and distance bounds are kept for
             reuse (planners test many edges from the same tree node).
+        clearance_tol_m: width to which :meth:`MotionCertifier.min_clearance` brackets
+            the smallest distance along a segment (a path's ``min_clearance_m``).
     """
 
     distance_slack_m: float = 1e-9
     min_motion_m: float = 1e-6
     max_evaluations: int = 20_000
     cache_size: int = 256
+    clearance_tol_m: float = 1e-5
 
 
 class _Node:
@@ -186,6 +189,93 @@ class MotionCertifier:
             todo.append((n0, nm, half, idx))
             todo.append((nm, n1, half, idx))
         return not few or self._bisect_few(few, budget)
+
+    def min_clearance(
+        self, qa: np.ndarray, qb: np.ndarray, upper: float = np.inf, budget: int | None = None
+    ) -> tuple[float, float, int]:
+        """Bracket the smallest signed distance over every checked pair along ``qa -> qb``.
+
+        Branch and bound on the same motion bounds as :meth:`check_motion`: on an
+        interval where pair ``p`` has distance lower bounds ``d0``, ``d1`` at the ends and
+        motion bound ``M``, its distance is at least ``max(d0 - M t, d1 - M (1 - t))`` at
+        fraction ``t``, so at least ``lo_p``, the minimum of that over ``t``. Intervals
+        are bisected (FCL at each midpoint on the pairs still open) until every pair's
+        ``lo_p`` is within :attr:`CertificationSettings.clearance_tol_m` of the smallest
+        distance found, or the evaluation budget is spent (then the bracket is wider, and
+        still holds).
+
+        Args:
+            qa: (dof,) start of the segment, trusted.
+            qb: (dof,) end of the segment, trusted.
+            upper: a distance already found elsewhere (e.g. on earlier edges of a path).
+            budget: midpoints to evaluate at most (default ``max_evaluations``).
+
+        Returns:
+            ``(lower_m, upper_m, pair)``: the smallest distance over the segment lies in
+            ``[lower_m, upper_m]`` (``upper_m`` is a distance FCL computed, or ``upper``);
+            ``pair`` realises ``upper_m`` (-1 if it came from ``upper``). ``(inf, inf, -1)``
+            when nothing is checked.
+        """
+        n_pairs = self.validity.n_pairs
+        if n_pairs == 0:
+            return np.inf, min(upper, np.inf), -1
+        s = self.settings
+        tol, slack = s.clearance_tol_m, s.distance_slack_m
+        budget = s.max_evaluations if budget is None else budget
+        best = [float(upper), -1]
+
+        def exact(node: _Node, idx: np.ndarray) -> None:
+            self._exact(node, idx)
+            d = node.bound[idx] + slack
+            if d.size:
+                k = int(np.argmin(d))
+                if d[k] < best[0]:
+                    best[0], best[1] = float(d[k]), int(idx[k])
+
+        def lower(n0: _Node, n1: _Node, idx: np.ndarray, m: np.ndarray) -> np.ndarray:
+            d0, d1 = n0.bound[idx], n1.bound[idx]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                t = np.clip(np.where(m > 0.0, (d0 - d1 + m) / (2.0 * m), 0.0), 0.0, 1.0)
+            return np.maximum(d0 - m * t, d1 - m * (1.0 - t))
+
+        na = _Node(self.validity.state(qa), slack)
+        nb = _Node(self.validity.state(qb), slack)
+        # the exact minimum at both ends: FCL on the pairs whose volumes are that close
+        for node in (na, nb):
+            order = np.argsort(node.bound)
+            for p in order.tolist():
+                if node.bound[p] > 0.0 and node.bound[p] >= best[0]:
+                    break
+                exact(node, np.array([p]))
+        M = self.weights @ np.abs(qb - qa)
+        floor = np.inf  # smallest lower bound of a (pair, interval) set aside
+        todo = deque([(na, nb, 1.0, self._all_pairs)])
+        while todo:
+            n0, n1, frac, idx = todo.popleft()
+            m = M[idx] * frac
+            lo = lower(n0, n1, idx, m)
+            open_ = lo < best[0] - tol
+            if not open_.all():
+                floor = min(floor, float(lo[~open_].min()))
+                idx, m, lo = idx[open_], m[open_], lo[open_]
+                if idx.size == 0:
+                    continue
+            if not (n0.exact[idx].all() and n1.exact[idx].all()):
+                exact(n0, idx)
+                exact(n1, idx)
+                todo.appendleft((n0, n1, frac, idx))
+                continue
+            if budget <= 0 or float(m.max()) * 0.5 < s.min_motion_m:
+                floor = min(floor, float(lo.min()))
+                continue
+            budget -= 1
+            self.evaluations += 1
+            nm = _Node(self.validity.state(0.5 * (n0.state.q + n1.state.q)), slack)
+            exact(nm, idx)
+            half = 0.5 * frac
+            todo.append((n0, nm, half, idx))
+            todo.append((nm, n1, half, idx))
+        return min(floor, best[0]), best[0], best[1]
 
     def _bisect_few(self, few: deque, budget: int) -> bool:
         """Breadth-first bisection of intervals with a few open pairs and exact end bounds.

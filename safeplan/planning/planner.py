@@ -54,9 +54,13 @@ class PlanResult:
         total_time_s: wall time of the whole call.
         state_checks: state validity checks during planning and simplification.
         motion_checks: edge checks during planning and simplification.
-        min_clearance_m: smallest clearance over a dense sampling of the path
-            (``clearance_step_rad``); None without a path.
+        min_clearance_m: certified lower bound on the smallest signed distance between
+            any checked pair (links, held object grown by its margins, obstacles) over
+            the whole path, edges included (:meth:`SafetyChecker.path_clearance`); None
+            without a path.
         seed: the OMPL seed used, or None.
+        min_clearance_upper_m: a distance found on the path: the true minimum lies in
+            ``[min_clearance_m, min_clearance_upper_m]`` (None without a path).
     """
 
     status: PlanStatus
@@ -74,6 +78,7 @@ class PlanResult:
     motion_checks: int
     min_clearance_m: float | None
     seed: int | None
+    min_clearance_upper_m: float | None = None
 
     @property
     def solved(self) -> bool:
@@ -100,7 +105,6 @@ def plan(
     simplify_time_s: float = 1.0,
     edge_checking: str = "certified",
     planner_range: float | None = None,
-    clearance_step_rad: float = 0.02,
 ) -> PlanResult:
     """Plan a certified joint path from ``start`` to ``goal``.
 
@@ -116,7 +120,6 @@ def plan(
         edge_checking: ``"certified"`` or ``"discrete"`` (OMPL's validator at its default
             resolution; the final path is still certified and ``certified`` says so).
         planner_range: the planner's maximum step (rad), for planners that have one.
-        clearance_step_rad: sampling step for ``min_clearance_m``.
 
     Raises:
         InvalidInputError: malformed start/goal (length, finiteness), unknown planner or
@@ -149,6 +152,7 @@ def plan(
     )
 
     def result(status, path=None, message="", times=(0.0, 0.0, 0.0), certified=False, clr=None):
+        clr = clr or (None, None)
         counts = checks1 or (checker.state_checks, motion_count())
         return PlanResult(
             status=status,
@@ -164,8 +168,9 @@ def plan(
             total_time_s=time.perf_counter() - t0,
             state_checks=counts[0] - checks0[0],
             motion_checks=counts[1] - checks0[1],
-            min_clearance_m=clr,
+            min_clearance_m=clr[0],
             seed=seed,
+            min_clearance_upper_m=clr[1],
         )
 
     def motion_count() -> int:
@@ -208,7 +213,7 @@ def plan(
     elif simplify:
         path = simplified  # discrete edges: report the shortcut path and its verdict
     t_cert = time.perf_counter() - t1
-    _, d = checker.clearance_profile(path, clearance_step_rad)
+    clearance = checker.path_clearance(path)
     status = PlanStatus.EXACT if outcome.status == "exact" else PlanStatus.APPROXIMATE
     message = "" if certificate.valid else certificate.message
     if status is PlanStatus.APPROXIMATE:
@@ -219,7 +224,7 @@ def plan(
         message=message,
         times=(outcome.time_s, t_simplify, t_cert),
         certified=certificate.valid,
-        clr=float(d.min()),
+        clr=(clearance.lower_m, clearance.upper_m),
     )
 
 

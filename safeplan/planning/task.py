@@ -162,6 +162,7 @@ class TaskRun:
             "planning_time_s": r.planning_time_s,
             "total_time_s": r.total_time_s,
             "min_clearance_m": r.min_clearance_m,
+            "min_clearance_upper_m": r.min_clearance_upper_m,
             "certified": bool(r.certified),
             "message": r.message,
             "planner": r.planner,
