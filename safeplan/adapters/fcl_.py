@@ -2,6 +2,31 @@
 
 Convex hulls go to ``fcl.Convex`` (not ``BVHModel``): FCL's distances and witness
 points are only right for primitives and convex shapes (see DEPS notes).
+
+Curved shapes never reach FCL's signed distance. FCL finds penetration depths
+by an expanding-polytope search that refines the curved surface to an absolute
+tolerance, so its run time grows steeply with the radius (measured with
+python-fcl 0.7: a 0.1 m box inside a sphere of radius 40 m took 0.04 s, 100 m
+1-5 s, 1000 m did not return; a point on the axis of a cylinder of radius 10 m
+took 15 s and of radius 100 m did not return; capsules like spheres). Objects
+made by :func:`collision_object` for curved shapes carry a *proxy* that
+:func:`distance` and :func:`signed_distance` measure instead:
+
+- a sphere is a point grown by its radius and a capsule a segment grown by its
+  radius; for convex ``A``, ``K`` and a ball ``B_r``, exactly,
+  ``sd(A + B_r, K) = sd(A, K) - r`` (outside, the distance shrinks by ``r``;
+  inside, the depth grows by ``r``, since the support function grows by ``r`` in
+  every direction). The proxy is the point or the segment and the radius is
+  subtracted: exact, and as fast as a polytope query.
+- a cylinder or a cone is replaced by its circumscribed polytope (a prism or a
+  pyramid over a ``CURVED_PROXY_SIDES``-gon whose edges touch the circle). The
+  polytope contains the shape and lies within ``r (1 / cos(pi / n) - 1)``
+  (0.48 % of the radius ``r`` for 32 sides) of it, so the signed distance
+  returned is at most that much *smaller* than the true one, never larger (FCL's
+  own answer for curved shapes was up to ~1.5 % too large).
+
+Collision tests (:func:`collide`) keep the real shapes: FCL's boolean test
+returns at once for any size.
 """
 
 from __future__ import annotations
@@ -13,6 +38,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 __all__ = [
+    "CURVED_PROXY_SIDES",
     "DistanceResult",
     "box",
     "capsule",
@@ -39,6 +65,8 @@ _DISTANCE_REQUEST = fcl.DistanceRequest(enable_nearest_points=False, enable_sign
 # only when the new distance beats ``result.min_distance``: at -inf it never does, so
 # one shared, never-mutated result skips that work (a third of the call's cost).
 _NO_WITNESS_RESULT = fcl.DistanceResult(-np.inf)
+_UNSIGNED_REQUEST = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=False)
+_WITNESS_REQUEST = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
 
 
 def box(size) -> fcl.CollisionGeometry:
@@ -79,12 +107,94 @@ def convex(points) -> fcl.CollisionGeometry:
     return fcl.Convex(verts, len(hull.simplices), np.asarray(faces, dtype=np.int64))
 
 
+class _ProxiedObject(fcl.CollisionObject):
+    """A curved-shape object that also carries the proxy its distances are measured on.
+
+    Attributes (set by :func:`collision_object`):
+        proxy: ``fcl.CollisionObject`` measured instead (a point, a segment or a
+            circumscribed polytope); its pose is copied from this object before
+            every distance query.
+        radius_m: the radius subtracted from the proxy's signed distance.
+    """
+
+
+#: sides of the polygon circumscribing the circles of cylinders and cones for distances
+CURVED_PROXY_SIDES = 32
+
+
+def _circumscribed_ring(radius: float, sides: int) -> np.ndarray:
+    """(sides, 2) corners of a regular polygon whose edges touch the circle of ``radius``."""
+    ang = (np.arange(sides) + 0.5) * (2.0 * np.pi / sides)
+    return np.stack([np.cos(ang), np.sin(ang)], axis=1) * (radius / np.cos(np.pi / sides))
+
+
+def _proxy_of(geometry: fcl.CollisionGeometry) -> tuple[fcl.CollisionGeometry, float] | None:
+    """``(proxy geometry, radius)`` of a curved shape (see the module docstring), else None."""
+    if isinstance(geometry, fcl.Sphere) and geometry.radius > 0.0:
+        return fcl.Sphere(0.0), float(geometry.radius)
+    if isinstance(geometry, fcl.Capsule) and geometry.radius > 0.0:
+        return fcl.Capsule(0.0, float(geometry.lz)), float(geometry.radius)
+    if isinstance(geometry, fcl.Cylinder | fcl.Cone):
+        ring = _circumscribed_ring(float(geometry.radius), CURVED_PROXY_SIDES)
+        half = 0.5 * float(geometry.lz)
+        base = np.column_stack([ring, np.full(len(ring), -half)])
+        if isinstance(geometry, fcl.Cone):
+            top = np.array([[0.0, 0.0, half]])
+        else:
+            top = np.column_stack([ring, np.full(len(ring), half)])
+        return convex(np.vstack([base, top])), 0.0
+    return None
+
+
 def collision_object(geometry: fcl.CollisionGeometry, T=None) -> fcl.CollisionObject:
-    """Wrap ``geometry`` in an ``fcl.CollisionObject`` at 4x4 pose ``T`` (identity default)."""
-    obj = fcl.CollisionObject(geometry, fcl.Transform())
+    """Wrap ``geometry`` in an ``fcl.CollisionObject`` at 4x4 pose ``T`` (identity default).
+
+    Spheres, capsules, cylinders and cones get an object that also carries a
+    proxy, so that :func:`distance` and :func:`signed_distance` never hand a
+    curved shape to FCL's signed distance (see the module docstring).
+    """
+    proxy = _proxy_of(geometry)
+    if proxy is None:
+        obj = fcl.CollisionObject(geometry, fcl.Transform())
+    else:
+        obj = _ProxiedObject(geometry, fcl.Transform())
+        obj.proxy = fcl.CollisionObject(proxy[0], fcl.Transform())
+        obj.radius_m = proxy[1]
     if T is not None:
         set_transform(obj, T)
     return obj
+
+
+def _measured(obj: fcl.CollisionObject) -> tuple[fcl.CollisionObject, float]:
+    """The object to measure and the radius to subtract (``obj`` itself and 0 if no proxy)."""
+    if isinstance(obj, _ProxiedObject):
+        obj.proxy.setTransform(obj.getTransform())
+        return obj.proxy, obj.radius_m
+    return obj, 0.0
+
+
+def _proxied_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> DistanceResult:
+    """Signed distance and witnesses through the proxies: ``sd(proxy_a, proxy_b) - r_a - r_b``.
+
+    The witness points move from the proxies along the unit direction ``n`` from
+    ``a`` to ``b`` (``a``'s by ``+r_a n``, ``b``'s by ``-r_b n``); when the proxies
+    just touch there is no direction and both witnesses are the contact point.
+    """
+    proxy_a, r_a = _measured(a)
+    proxy_b, r_b = _measured(b)
+    res = fcl.DistanceResult()
+    d = float(fcl.distance(proxy_a, proxy_b, _WITNESS_REQUEST, res))
+    p_a = np.array(res.nearest_points[0], float)
+    p_b = np.array(res.nearest_points[1], float)
+    # apart, b's witness lies ahead of a's along n; penetrating, FCL's witnesses are
+    # the deepest points, a's inside b: then a's lies ahead along n
+    diff = p_b - p_a if d > 0.0 else p_a - p_b
+    length = float(np.linalg.norm(diff))
+    if length > 0.0:
+        n = diff / length
+        p_a = p_a + r_a * n
+        p_b = p_b - r_b * n
+    return DistanceResult(d - r_a - r_b, p_a, p_b)
 
 
 def set_transform(obj: fcl.CollisionObject, T) -> None:
@@ -109,10 +219,16 @@ class DistanceResult:
 
 
 def distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> DistanceResult:
-    """Signed distance and world-frame witness points between ``a`` and ``b``."""
-    req = fcl.DistanceRequest(enable_nearest_points=True, enable_signed_distance=True)
+    """Signed distance and world-frame witness points between ``a`` and ``b``.
+
+    Curved shapes (made by :func:`collision_object`) are measured through their
+    proxies (see the module docstring): exact for spheres and capsules, at most
+    0.48 % of the radius too small for cylinders and cones.
+    """
+    if isinstance(a, _ProxiedObject) or isinstance(b, _ProxiedObject):
+        return _proxied_distance(a, b)
     res = fcl.DistanceResult()
-    d = fcl.distance(a, b, req, res)
+    d = fcl.distance(a, b, _WITNESS_REQUEST, res)
     return DistanceResult(
         float(d), np.array(res.nearest_points[0], float), np.array(res.nearest_points[1], float)
     )
@@ -131,16 +247,17 @@ def collide(a: fcl.CollisionObject, b: fcl.CollisionObject) -> bool:
 def point_distances(geometry: fcl.CollisionGeometry, points) -> np.ndarray:
     """(k,) distance from each point (k, 3) to ``geometry`` at the identity pose (0 inside).
 
-    A point is an FCL sphere of radius zero; penetration depths are clipped to 0.
+    A point is an FCL sphere of radius zero, measured against the real shape (no
+    proxy) with FCL's unsigned distance: GJK only, which returns at once for any
+    size; a point inside gives 0.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    target = collision_object(geometry)
+    target = fcl.CollisionObject(geometry, fcl.Transform())
     probe = fcl.CollisionObject(fcl.Sphere(0.0), fcl.Transform())
-    req = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
     out = np.empty(pts.shape[0])
     for i, p in enumerate(pts):
         probe.setTranslation(p)
-        out[i] = fcl.distance(target, probe, req, fcl.DistanceResult())
+        out[i] = fcl.distance(target, probe, _UNSIGNED_REQUEST, fcl.DistanceResult())
     return np.maximum(out, 0.0)
 
 
@@ -187,8 +304,12 @@ def set_pose(obj: fcl.CollisionObject, R: np.ndarray, t: np.ndarray) -> None:
 def signed_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> float:
     """Signed distance between ``a`` and ``b`` (negative when they penetrate), no witnesses.
 
-    Exact to rounding for polytopes (boxes, ``Convex``); FCL's GJK overestimates the
-    distance to curved shapes (spheres, cylinders) by up to ~1.5 % (measured), so
-    callers that need a bound should use polytopes.
+    Exact to rounding for polytopes (boxes, ``Convex``) and, for objects made by
+    :func:`collision_object`, for spheres and capsules (measured through a point or
+    a segment); cylinders and cones are measured on circumscribed polytopes, at most
+    0.48 % of the radius too small (see the module docstring). Never larger than
+    the true distance.
     """
+    if type(a) is _ProxiedObject or type(b) is _ProxiedObject:
+        return _proxied_distance(a, b).distance_m
     return fcl.distance(a, b, _DISTANCE_REQUEST, _NO_WITNESS_RESULT)

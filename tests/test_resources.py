@@ -1,0 +1,99 @@
+"""Bounded time and memory: inputs near the limits end with a verdict or an error.
+
+Each test runs the thing that used to hang, crash or allocate without bound, in a
+child process with a wall-clock limit where a regression would hang the test run
+itself (a hang inside FCL cannot be interrupted from Python).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+#: wall-clock limit of one child process; the commands tested take ~1-3 s
+CHILD_TIMEOUT_S = 120
+
+
+def _cli() -> list[str]:
+    """The ``safeplan`` command: the installed script, else ``python -c`` on its entry point."""
+    script = Path(sys.executable).with_name("safeplan")
+    if script.is_file():
+        return [str(script)]
+    return [sys.executable, "-c", "from safeplan.cli import main; raise SystemExit(main())"]
+
+
+def _run(args, timeout=CHILD_TIMEOUT_S, **kw) -> subprocess.CompletedProcess:
+    """``safeplan ARGS`` (or ``python -c CODE``) in a child, killed after ``timeout``."""
+    cmd = [sys.executable, *args] if args[0] == "-c" else [*_cli(), *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, **kw)
+
+
+def _corner_scenario(path: Path, size=(0.12, 0.08, 0.05)) -> Path:
+    """A scenario of the box's eight corners, each sensed within 1 mm (frame tool0)."""
+    half = [s / 2 for s in size]
+    features = []
+    for signs in itertools.product([-1, 1], repeat=3):
+        p = [s * h for s, h in zip(signs, half, strict=True)]
+        features.append(
+            {"kind": "vertex", "model": {"point": p}, "point": p, "bounds": {"position": 0.001}}
+        )
+    doc = {"space": "se3", "frame": "tool0", "object": {"box": {"size": list(size)}}}
+    doc["features"] = features
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _scene(path: Path, shape: dict, position) -> Path:
+    obstacle = {"name": "big", **shape, "position": list(position)}
+    path.write_text(json.dumps({"frame": "tool0", "obstacles": [obstacle]}))
+    return path
+
+
+def _one_line_error(proc: subprocess.CompletedProcess) -> None:
+    assert "Traceback" not in proc.stderr
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
+
+
+# ------------------------------------------------- 1. curved obstacles of any size
+@pytest.mark.parametrize(
+    ("shape", "position", "status", "code"),
+    [
+        # a 0.1 m box near the centre of a 1000 m sphere: FCL's signed distance never returned
+        ({"sphere": {"radius": 1000.0}}, (0.0, 0.3, 0.2), "colliding", 1),
+        ({"sphere": {"radius": 1000.0}}, (0.0, 1000.3, 0.0), "safe", 0),
+        ({"sphere": {"radius": 100.0}}, (0.0, 0.0, -99.9), "colliding", 1),
+        ({"sphere": {"radius": 10.0}}, (0.0, 0.0, -10.2), "safe", 0),
+        ({"capsule": {"radius": 1000.0, "length": 1.0}}, (0.3, 0.0, 0.0), "colliding", 1),
+        # the object on the axis of a 100 m cylinder: the same hang
+        ({"cylinder": {"radius": 100.0, "length": 200.0}}, (0.0, 0.0, 0.0), "colliding", 1),
+        ({"cone": {"radius": 1000.0, "length": 1000.0}}, (0.0, 0.0, 0.0), "colliding", 1),
+    ],
+    ids=[
+        "sphere1000-in",
+        "sphere1000-out",
+        "sphere100-in",
+        "sphere10-out",
+        "capsule",
+        "cyl",
+        "cone",
+    ],
+)
+def test_check_with_a_huge_curved_obstacle_ends_with_its_verdict(
+    tmp_path, shape, position, status, code
+):
+    scenario = _corner_scenario(tmp_path / "corners.json")
+    scene = _scene(tmp_path / "scene.json", shape, position)
+    proc = _run(["check", str(scenario), "--scene", str(scene), "--json"])
+    assert proc.returncode == code, proc.stderr
+    report = json.loads(proc.stdout)
+    (entry,) = report["obstacles"]
+    assert entry["status"] == status
+    if status == "safe":
+        # the 1000 m sphere's surface is 0.3 - 0.04 m from the box top (within its 1 mm data)
+        assert 0.0 < entry["distance_m"] < 0.3
