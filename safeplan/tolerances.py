@@ -46,6 +46,8 @@ class Tolerances:
         max_bound_m: largest position error bound.
         max_bound_rad: largest tilt error bound.
         max_joint_value: largest |joint value| in a task or motion request.
+        max_link_scale: largest MoveIt ``link_scale`` factor (a link scaled beyond this
+            is a unit mistake, not a safety margin).
         max_time_limit_s: largest planning time limit.
         max_seed: largest planner seed (OMPL takes 32-bit seeds).
         max_features: most sensed features in one scenario.
@@ -87,6 +89,7 @@ class Tolerances:
     max_bound_m: float = 1.0
     max_bound_rad: float = 3.141592653589793
     max_joint_value: float = 1e3
+    max_link_scale: float = 100.0
     max_time_limit_s: float = 86400.0
     max_seed: int = 4294967295
     max_features: int = 100_000

@@ -73,6 +73,8 @@ class GeometryInfo:
         params: box ``(sx, sy, sz)`` full sizes; sphere ``(r,)``; cylinder, capsule and
             cone ``(r, length)`` along the geometry's z axis; empty for ``"convex"``.
         vertices: (k, 3) hull vertices in the geometry frame for ``"convex"``, else None.
+        mesh_centroid: (3,) mean of all the mesh's vertices for ``"convex"`` (the centre
+            MoveIt scales a mesh about), else None.
     """
 
     name: str
@@ -82,6 +84,7 @@ class GeometryInfo:
     kind: str
     params: tuple[float, ...]
     vertices: np.ndarray | None
+    mesh_centroid: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -265,7 +268,7 @@ def _joint_infos(model, data) -> tuple[JointInfo, ...]:
 def _geometry_info(model, gobj) -> GeometryInfo:
     geom = gobj.geometry
     link = str(model.frames[gobj.parentFrame].name)
-    vertices = None
+    vertices = centroid = None
     if hasattr(geom, "halfSide"):
         kind, params = "box", tuple(2.0 * float(v) for v in geom.halfSide)
     elif type(geom).__name__ == "Sphere":
@@ -276,7 +279,9 @@ def _geometry_info(model, gobj) -> GeometryInfo:
     elif hasattr(geom, "vertices") or hasattr(geom, "points"):
         raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
         kind, params = "convex", ()
-        vertices = _hull_vertices(np.asarray(raw, dtype=float).reshape(-1, 3), gobj.name)
+        points = np.asarray(raw, dtype=float).reshape(-1, 3)
+        vertices = _hull_vertices(points, gobj.name)
+        centroid = _readonly(points.mean(axis=0))
     else:
         raise PlanningError(
             f"link {link!r}: collision geometry {gobj.name!r} of type "
@@ -290,6 +295,7 @@ def _geometry_info(model, gobj) -> GeometryInfo:
         kind=kind,
         params=params,
         vertices=vertices,
+        mesh_centroid=centroid,
     )
 
 

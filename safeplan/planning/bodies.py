@@ -35,6 +35,7 @@ __all__ = [
     "Obstacle",
     "Piece",
     "as_obstacles",
+    "scaled_padded_piece",
     "shape_polytope",
 ]
 
@@ -74,14 +75,18 @@ class Obstacle:
         geometry: an FCL geometry (``safeplan.adapters.fcl_.box(...)`` etc.) or the
             (k, 3) vertices of a convex hull, in the obstacle frame.
         T_world: (4, 4) pose of the obstacle frame in the world (the robot's base) frame.
+        group: the scene object this piece belongs to (a MoveIt object id, as the allowed
+            collision matrix names it); defaults to ``name``.
     """
 
     name: str
     geometry: Any
     T_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    group: str = ""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_world", _transform(self.T_world, f"obstacle {self.name!r}"))
+        object.__setattr__(self, "group", str(self.group or self.name))
 
 
 @dataclass(frozen=True, eq=False)
@@ -159,7 +164,8 @@ def as_obstacles(items: Sequence[Any]) -> tuple[Obstacle, ...]:
         if isinstance(item, Obstacle):
             out.append(item)
         elif all(hasattr(item, a) for a in ("name", "geometry", "T_world")):
-            out.append(Obstacle(str(item.name), item.geometry, item.T_world))
+            group = str(getattr(item, "group", "") or "")
+            out.append(Obstacle(str(item.name), item.geometry, item.T_world, group))
         elif isinstance(item, tuple) and len(item) == 3:
             out.append(Obstacle(str(item[0]), item[1], item[2]))
         else:
@@ -185,6 +191,54 @@ def shape_pieces(kind: str, params: Sequence[float], vertices: ArrayLike | None)
     else:
         pts = shape_polytope(kind, params)
     return Piece(fcl_.convex(pts), pts, np.eye(4))
+
+
+def scaled_padded_piece(
+    kind: str,
+    params: Sequence[float],
+    vertices: ArrayLike | None,
+    scale: float = 1.0,
+    padding_m: float = 0.0,
+    centre: ArrayLike | None = None,
+) -> Piece:
+    """FCL piece of a shape scaled, then grown, as MoveIt's link scale and padding do.
+
+    MoveIt (``scaleAndPadd``) scales a primitive about its own origin (box sides, radii
+    and lengths times ``scale``) and a mesh about the mean of its vertices (``centre``),
+    then pads: sides and lengths ``+ 2 padding``, radii ``+ padding``. The piece returned
+    contains the scaled shape grown by a ball of ``padding_m`` (the Minkowski sum), which
+    contains MoveIt's padded shape: boxes, spheres, cylinders and capsules grow as
+    primitives; cones and hulls by :func:`safeplan.geometry.shapes.minkowski_ball` over
+    their (circumscribed) vertices.
+
+    Args:
+        kind: as in :func:`shape_pieces` (``"convex"`` with ``vertices``).
+        params: the shape's parameters (see :func:`shape_polytope`).
+        vertices: (k, 3) hull vertices for ``"convex"``, else None.
+        scale: positive scale factor.
+        padding_m: non-negative padding.
+        centre: (3,) centre of scaling for ``"convex"`` (default: the vertices' mean).
+    """
+    from safeplan.geometry.shapes import minkowski_ball
+
+    s, pad = float(scale), float(padding_m)
+    p = [float(v) for v in params]
+    if kind == "box":
+        return shape_pieces("box", [v * s + 2.0 * pad for v in p], None)
+    if kind == "sphere":
+        return shape_pieces("sphere", [p[0] * s + pad], None)
+    if kind == "cylinder":
+        return shape_pieces("cylinder", [p[0] * s + pad, p[1] * s + 2.0 * pad], None)
+    if kind == "capsule":
+        return shape_pieces("capsule", [p[0] * s + pad, p[1] * s], None)
+    if kind == "convex":
+        pts = np.asarray(vertices, dtype=float)
+        c = pts.mean(axis=0) if centre is None else np.asarray(centre, dtype=float)
+    else:
+        pts = shape_polytope(kind, p)
+        c = np.zeros(3)
+    pts = c + s * (pts - c)
+    return shape_pieces("convex", (), minkowski_ball(pts, pad))
 
 
 def shape_polytope(kind: str, params: Sequence[float]) -> np.ndarray:

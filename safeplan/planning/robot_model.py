@@ -7,6 +7,7 @@ are replaced by circumscribed polytopes). Nothing Pinocchio-specific leaks out.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,9 @@ class LinkPiece:
         joint: the joint that moves it (0 = fixed base).
         T_joint_piece: (4, 4) placement of the piece frame in the joint frame.
         piece: the FCL geometry and its polytope vertices (piece frame).
+        body: the body the piece belongs to, as an allowed collision matrix names it:
+            ``link`` for the robot's own geometry, the object id for an attached
+            collision object of a MoveIt scene (carried by ``link``).
     """
 
     name: str
@@ -39,6 +43,15 @@ class LinkPiece:
     joint: int
     T_joint_piece: np.ndarray
     piece: Piece
+    body: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "body", self.body or self.link)
+
+    @property
+    def is_attached(self) -> bool:
+        """True for a piece of an attached collision object (not of the link itself)."""
+        return self.body != self.link
 
 
 class RobotModel:
@@ -51,8 +64,13 @@ class RobotModel:
         lower: (dof,) lower joint limits.
         upper: (dof,) upper joint limits.
         link_names: URDF links (including gripper links merged onto a joint).
-        pieces: collision pieces of all links.
+        pieces: collision pieces of all links (and of attached collision objects).
         self_pairs: (i, j) index pairs into ``pieces`` checked for self-collision.
+        allowed_contacts: ``(body, obstacle group)`` pairs never checked: a link or
+            attached object (:attr:`LinkPiece.body`) allowed to touch a scene object
+            (by id) by a MoveIt allowed collision matrix. Empty unless configured by
+            :meth:`with_scene`.
+        base: the model as loaded from the URDF (itself unless made by :meth:`with_scene`).
         source: where the model was loaded from, for messages.
     """
 
@@ -80,6 +98,8 @@ class RobotModel:
             )
         self.pieces = tuple(pieces)
         self.self_pairs = kinematics.self_collision_pairs
+        self.allowed_contacts: frozenset[tuple[str, str]] = frozenset()
+        self.base = self
         self._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
 
     @classmethod
@@ -164,6 +184,43 @@ class RobotModel:
         info = self.frame(frame)
         J = self.joint_placements(self.configuration(q))
         return J[info.joint] @ info.T_joint_frame
+
+    def with_scene(self, content) -> RobotModel:
+        """This robot as a MoveIt scene configures it; see :mod:`.scene_robot`.
+
+        Args:
+            content: a :class:`~safeplan.collision.scene.RobotContent` (link padding and
+                scale, allowed collision matrix, attached objects) or None.
+
+        Returns:
+            A new model (or this one when ``content`` changes nothing) whose ``base`` is
+            the model as loaded.
+
+        Raises:
+            InvalidInputError: a link, frame or matrix name the robot and the scene do
+                not have, an attached object in a frame that needs joint values the
+                scene does not give.
+            PlanningError: an attached object or link overlapping a body that moves
+                rigidly with it, where the matrix does not allow that contact.
+        """
+        from safeplan.planning.scene_robot import configure_robot
+
+        return configure_robot(self, content)
+
+    def _configured(
+        self,
+        pieces: Sequence[LinkPiece],
+        self_pairs: Sequence[tuple[int, int]],
+        allowed_contacts: frozenset[tuple[str, str]],
+    ) -> RobotModel:
+        """A copy with other collision pieces, self pairs and allowed contacts."""
+        new = copy.copy(self)
+        new.pieces = tuple(pieces)
+        new.self_pairs = tuple((int(a), int(b)) for a, b in self_pairs)
+        new.allowed_contacts = frozenset(allowed_contacts)
+        new.base = self.base
+        new._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
+        return new
 
 
 def _readonly(a) -> np.ndarray:

@@ -11,6 +11,11 @@ pieces of the attached object, and the scene's obstacles. The checked pairs:
   named as ``touching``. Links that move rigidly with the object are checked
   once, at construction: an overlap there is an error, not a state property.
 
+A robot configured by a MoveIt scene (:mod:`.scene_robot`) brings its own
+pieces (padded links, attached collision objects), self pairs and
+``allowed_contacts``: robot body vs scene object pairs its allowed collision
+matrix exempts are left out here. The held object is never exempted.
+
 A check runs Pinocchio FK, places bounding spheres (moving bodies) and oriented
 boxes (obstacles) in one vectorised numpy pass (the broadphase), and calls FCL
 only on pairs whose bounding volumes overlap. The same lower bounds and exact
@@ -79,9 +84,11 @@ class ValidityChecker:
         self.obstacles = as_obstacles(obstacles)
         self.attached = attached
         names, links, joints, T_jb, geoms, points, pads = [], [], [], [], [], [], []
+        bodies = []
         for lp in robot.pieces:
             names.append(lp.name)
             links.append(lp.link)
+            bodies.append(lp.body)
             joints.append(lp.joint)
             T_jb.append(lp.T_joint_piece)
             geoms.append(lp.piece.geometry)
@@ -102,6 +109,7 @@ class ValidityChecker:
                 T = T_jo @ piece.T_frame_piece
                 names.append(f"{ATTACHED_NAME}_{k}")
                 links.append(ATTACHED_NAME)
+                bodies.append(ATTACHED_NAME)
                 joints.append(frame.joint)
                 T_jb.append(T)
                 geoms.append(piece.geometry)
@@ -114,8 +122,9 @@ class ValidityChecker:
         # Bodies fixed to the base first: the moving-vs-scene block is then a slice.
         order = sorted(range(len(names)), key=lambda i: joints[i] != 0)
         rank = {old: new for new, old in enumerate(order)}
-        names, links, joints, T_jb, geoms, points, pads = (
-            [seq[i] for i in order] for seq in (names, links, joints, T_jb, geoms, points, pads)
+        names, links, bodies, joints, T_jb, geoms, points, pads = (
+            [seq[i] for i in order]
+            for seq in (names, links, bodies, joints, T_jb, geoms, points, pads)
         )
         nm = len(names)
         self.body_names = tuple(names)
@@ -125,6 +134,7 @@ class ValidityChecker:
         self._objects = [fcl_.collision_object(g) for g in geoms]
         self._robot_body = [rank[i] for i in range(n_robot)]
         self._links = links
+        self._bodies = bodies
 
         # Bounding spheres of the moving bodies. One batched product gives the body poses
         # (columns 0-3) and the sphere centres (column 4): X = [T_joint_body | centre].
@@ -160,6 +170,20 @@ class ValidityChecker:
         n_fixed = int(np.sum(self.body_joint == 0))
         dynamic = np.arange(n_fixed, nm)
         self._first_dynamic = n_fixed
+        # A MoveIt allowed collision matrix may let a robot body touch a scene object (by
+        # id): those pairs are left out. The held object is never among them.
+        contacts = getattr(robot, "allowed_contacts", frozenset())
+        groups = [o.group for o in self.obstacles]
+        self._check_fixed_attached(nm, n_fixed, bodies, links, contacts, groups)
+        ms_keep = None
+        if contacts and ns:
+            flags = np.array(
+                [(bodies[d], g) not in contacts for d in dynamic.tolist() for g in groups],
+                dtype=bool,
+            )
+            if not flags.all():
+                ms_keep = np.flatnonzero(flags)
+        self._ms_keep = ms_keep
         if ns:
             R_all = np.array(R_list)
             o_all = np.array(o_list)
@@ -169,7 +193,7 @@ class ValidityChecker:
             self._half = np.array(h_list).reshape(-1)
             # Sums each (x, y, z) triple of squared excesses: one matmul.
             self._sum3 = np.kron(np.eye(ns), np.ones((3, 1)))
-        n_ms = len(dynamic) * ns
+        n_ms = len(dynamic) * ns if ms_keep is None else len(ms_keep)
 
         # Moving-moving pairs.
         rb = self._robot_body
@@ -179,7 +203,7 @@ class ValidityChecker:
             att_joint = robot.frame(attached.link).joint
             for a in (rank[i] for i in range(n_robot, len(order))):
                 for b in rb:
-                    if links[b] in excluded:
+                    if bodies[b] in excluded:
                         continue
                     if joints[b] == att_joint:
                         self._check_rigid_pair(a, b)
@@ -193,15 +217,16 @@ class ValidityChecker:
         D[np.arange(len(mm)), mm_b] -= 1.0
         self._mm_diff = D
 
-        self.pair_a = np.concatenate([np.repeat(dynamic, ns), mm_a]).astype(np.intp)
-        self.pair_b = np.concatenate([np.tile(nm + np.arange(ns), len(dynamic)), mm_b]).astype(
-            np.intp
-        )
+        ms_a = np.repeat(dynamic, ns)
+        ms_b = np.tile(nm + np.arange(ns), len(dynamic))
+        ms_rho = np.repeat(rho[dynamic], ns)
+        if ms_keep is not None:
+            ms_a, ms_b, ms_rho = ms_a[ms_keep], ms_b[ms_keep], ms_rho[ms_keep]
+        self.pair_a = np.concatenate([ms_a, mm_a]).astype(np.intp)
+        self.pair_b = np.concatenate([ms_b, mm_b]).astype(np.intp)
         self._n_ms = n_ms
         self._n_pairs = len(self.pair_a)
-        self._rho_pairs = np.concatenate(
-            [np.repeat(rho[dynamic], ns), rho[mm_a] + rho[mm_b]]
-        ).astype(float)
+        self._rho_pairs = np.concatenate([ms_rho, rho[mm_a] + rho[mm_b]]).astype(float)
         self._n_mm = len(mm)
         self._buf_ms = np.empty((len(dynamic), 3 * ns))
         self._nm, self._ns = nm, ns
@@ -357,7 +382,10 @@ class ValidityChecker:
             buf -= self._half
             np.maximum(buf, 0.0, out=buf)
             buf *= buf
-            np.sqrt((buf @ self._sum3).ravel(), out=lb[: self._n_ms])
+            if self._ms_keep is None:
+                np.sqrt((buf @ self._sum3).ravel(), out=lb[: self._n_ms])
+            else:
+                lb[: self._n_ms] = np.sqrt((buf @ self._sum3).ravel()[self._ms_keep])
         if self._n_mm:
             dv = self._mm_diff @ c
             dv *= dv
@@ -375,10 +403,40 @@ class ValidityChecker:
         fcl_.set_pose(self._objects[a], T[a, :3, :3], T[a, :3, 3])
         fcl_.set_pose(self._objects[b], T[b, :3, :3], T[b, :3, 3])
         if fcl_.signed_distance(self._objects[a], self._objects[b]) <= 0.0:
+            if self._bodies[b] != self._links[b]:
+                raise PlanningError(
+                    f"the held object overlaps attached collision object "
+                    f"{self._bodies[b]!r} (on link {self._links[b]!r}), which moves rigidly "
+                    "with it: if that object is the held part itself, remove it from the "
+                    "scene's robot_state.attached_collision_objects (the task's grasp "
+                    "models the held part, with its pose uncertainty)"
+                )
             raise PlanningError(
                 f"the held object overlaps link {self._links[b]!r}, which moves "
                 "rigidly with it: list that link in 'touching' if the contact is intended"
             )
+
+    def _check_fixed_attached(self, nm, n_fixed, bodies, links, contacts, groups) -> None:
+        """Attached collision objects on the fixed base vs the scene, once (they never move).
+
+        Links fixed to the base are not checked against the scene (a base resting on a
+        table touches it by design); an object attached there is, since nothing says it
+        may touch the scene.
+        """
+        for b in range(n_fixed):
+            if bodies[b] == links[b] or bodies[b] == ATTACHED_NAME:
+                continue
+            T = self._T_jb[b]
+            fcl_.set_pose(self._objects[b], T[:3, :3], T[:3, 3])
+            for k, group in enumerate(groups):
+                if (bodies[b], group) in contacts:
+                    continue
+                if fcl_.signed_distance(self._objects[b], self._objects[nm + k]) <= 0.0:
+                    raise PlanningError(
+                        f"attached collision object {bodies[b]!r} (on link {links[b]!r}, fixed "
+                        f"to the robot's base) overlaps obstacle {self.obstacles[k].name!r} "
+                        "at every configuration"
+                    )
 
 
 def _apply(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
