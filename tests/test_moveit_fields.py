@@ -720,3 +720,20 @@ def test_allowed_planning_time_is_the_task_time_limit_unless_the_task_gives_one(
     np.testing.assert_allclose(task.goal, Q_NEAR)
     _write(tmp_path, {**doc, "time_limit": 2}, "task.yaml")
     assert load_task(tmp_path / "task.yaml").time_limit_s == 2.0
+
+
+def test_plan_refuses_a_start_the_padded_link_makes_touch_the_table(tmp_path):
+    from safeplan.planning.task import run_task
+
+    goal = [0.0, -0.5, 0.5, 0.0, 0.0, 0.0]
+    clear = _task(tmp_path, goal=goal, time_limit=2)
+    assert _checker(clear).is_valid(Q_NEAR) and _checker(clear).is_valid(goal)
+    padded = _task(
+        tmp_path,
+        {"link_padding": [{"link_name": "wrist_1_link", "padding": 0.03}]},
+        goal=goal,
+        time_limit=2,
+    )
+    run = run_task(padded)
+    assert run.result.status.value == "invalid_start"
+    assert run.checker.robot is padded.robot

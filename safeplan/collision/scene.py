@@ -25,6 +25,14 @@ cylinder and cone ``[height, radius]``). A mesh is a ``resource`` (a path,
 ``orientation`` as ``[x, y, z, w]`` or ``{x, y, z, w}``. ``fixed_frame_transforms`` place
 named frames; every object must be in the scene frame or one of those.
 
+Nothing else in a PlanningScene is dropped silently (docs/formats.md, "MoveIt
+PlanningScene: what is honoured, refused and ignored"): an octomap with data, a diff
+scene (``is_diff: true``) and a robot base moved by ``multi_dof_joint_state`` are
+refused; ``link_padding``, ``link_scale``, ``allowed_collision_matrix`` and
+``robot_state.attached_collision_objects`` are validated into :class:`RobotContent`,
+which planning applies to the robot (:mod:`safeplan.planning.scene_robot`) and which a
+check without a robot names in a :class:`~safeplan.errors.SafeplanWarning`.
+
 Numbers are read by :mod:`safeplan.io.values` in both formats: numbers only (no
 booleans, no strings), finite, positions and vertices within ``TOL.max_coordinate_m``,
 sizes within ``[TOL.min_size_m, TOL.max_size_m]``, quaternions normalised without
