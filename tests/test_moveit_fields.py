@@ -737,3 +737,26 @@ def test_plan_refuses_a_start_the_padded_link_makes_touch_the_table(tmp_path):
     run = run_task(padded)
     assert run.result.status.value == "invalid_start"
     assert run.checker.robot is padded.robot
+
+
+def test_base_bodies_are_checked_once_where_the_scene_says_so(tmp_path):
+    pedestal = _box("pedestal", [0.4, 0.4, 0.1], [0.0, 0.0, 0.02])
+    world = {"world": {"collision_objects": [*_world(), pedestal]}}
+    # the base resting on its pedestal: not checked, as before
+    task = _task(tmp_path, world)
+    assert _checker(task).is_valid(Q_NEAR)
+    # the matrix says base_link and the pedestal must not touch: refused at once
+    acm = _acm(["base_link", "pedestal"], set())
+    task = _task(tmp_path, {**world, "allowed_collision_matrix": acm})
+    with pytest.raises(PlanningError, match=r"link 'base_link' .* overlaps obstacle 'pedestal'"):
+        _checker(task)
+    # an object attached to the base is checked against the scene, unless allowed
+    on_base = {**_attached(pos=(0.15, 0.0, 0.05)), "link_name": "base_link"}
+    on_base["object"]["header"]["frame_id"] = "base_link"
+    state = {"robot_state": {"attached_collision_objects": [on_base]}}
+    task = _task(tmp_path, {**world, **state})
+    with pytest.raises(PlanningError, match=r"attached collision object 'tool' .* 'pedestal'"):
+        _checker(task)
+    allow = _acm(["tool", "pedestal"], {frozenset(("tool", "pedestal"))})
+    task = _task(tmp_path, {**world, **state, "allowed_collision_matrix": allow})
+    assert _checker(task).is_valid(Q_NEAR)

@@ -70,6 +70,9 @@ class RobotModel:
             attached object (:attr:`LinkPiece.body`) allowed to touch a scene object
             (by id) by a MoveIt allowed collision matrix. Empty unless configured by
             :meth:`with_scene`.
+        checked_contacts: ``(body, obstacle group)`` pairs such a matrix marks as not
+            allowed: for links fixed to the base, which are otherwise not checked against
+            the scene, these pairs are checked (once: they never move).
         base: the model as loaded from the URDF (itself unless made by :meth:`with_scene`).
         source: where the model was loaded from, for messages.
     """
@@ -99,6 +102,7 @@ class RobotModel:
         self.pieces = tuple(pieces)
         self.self_pairs = kinematics.self_collision_pairs
         self.allowed_contacts: frozenset[tuple[str, str]] = frozenset()
+        self.checked_contacts: frozenset[tuple[str, str]] = frozenset()
         self.base = self
         self._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
 
@@ -212,12 +216,14 @@ class RobotModel:
         pieces: Sequence[LinkPiece],
         self_pairs: Sequence[tuple[int, int]],
         allowed_contacts: frozenset[tuple[str, str]],
+        checked_contacts: frozenset[tuple[str, str]] = frozenset(),
     ) -> RobotModel:
-        """A copy with other collision pieces, self pairs and allowed contacts."""
+        """A copy with other collision pieces, self pairs and allowed / checked contacts."""
         new = copy.copy(self)
         new.pieces = tuple(pieces)
         new.self_pairs = tuple((int(a), int(b)) for a, b in self_pairs)
         new.allowed_contacts = frozenset(allowed_contacts)
+        new.checked_contacts = frozenset(checked_contacts)
         new.base = self.base
         new._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
         return new

@@ -148,13 +148,16 @@ def configure_robot(robot: RobotModel, content) -> RobotModel:
                 continue
             pairs.append((i, j))
 
-    contacts = set()
+    contacts, checked = set(), set()
     if matrix is not None:
         for body in dict.fromkeys(p.body for p in pieces):
             for wid in content.world_ids:
-                if matrix.lookup(body, wid) is True:
+                allowed = matrix.lookup(body, wid)
+                if allowed is True:
                     contacts.add((body, wid))
-    return base._configured(pieces, pairs, frozenset(contacts))
+                elif allowed is False:
+                    checked.add((body, wid))
+    return base._configured(pieces, pairs, frozenset(contacts), frozenset(checked))
 
 
 def _link_from_frame(base: RobotModel, a, content, where: str) -> np.ndarray:

@@ -174,7 +174,8 @@ class ValidityChecker:
         # id): those pairs are left out. The held object is never among them.
         contacts = getattr(robot, "allowed_contacts", frozenset())
         groups = [o.group for o in self.obstacles]
-        self._check_fixed_attached(nm, n_fixed, bodies, links, contacts, groups)
+        checked = getattr(robot, "checked_contacts", frozenset())
+        self._check_fixed_bodies(nm, n_fixed, bodies, links, contacts, checked, groups)
         ms_keep = None
         if contacts and ns:
             flags = np.array(
@@ -416,26 +417,33 @@ class ValidityChecker:
                 "rigidly with it: list that link in 'touching' if the contact is intended"
             )
 
-    def _check_fixed_attached(self, nm, n_fixed, bodies, links, contacts, groups) -> None:
-        """Attached collision objects on the fixed base vs the scene, once (they never move).
+    def _check_fixed_bodies(self, nm, n_fixed, bodies, links, contacts, checked, groups) -> None:
+        """Bodies on the fixed base vs the scene, once (they never move).
 
         Links fixed to the base are not checked against the scene (a base resting on a
-        table touches it by design); an object attached there is, since nothing says it
-        may touch the scene.
+        table touches it by design) unless an allowed collision matrix marks the pair as
+        not allowed; an object attached there is checked, since nothing says it may
+        touch the scene.
         """
         for b in range(n_fixed):
-            if bodies[b] == links[b] or bodies[b] == ATTACHED_NAME:
+            attached = bodies[b] != links[b]
+            if bodies[b] == ATTACHED_NAME:
                 continue
             T = self._T_jb[b]
             fcl_.set_pose(self._objects[b], T[:3, :3], T[:3, 3])
             for k, group in enumerate(groups):
-                if (bodies[b], group) in contacts:
+                pair = (bodies[b], group)
+                if (attached and pair in contacts) or (not attached and pair not in checked):
                     continue
                 if fcl_.signed_distance(self._objects[b], self._objects[nm + k]) <= 0.0:
+                    what = (
+                        f"attached collision object {bodies[b]!r} (on link {links[b]!r}"
+                        if attached
+                        else f"link {links[b]!r} (which the allowed collision matrix checks"
+                    )
                     raise PlanningError(
-                        f"attached collision object {bodies[b]!r} (on link {links[b]!r}, fixed "
-                        f"to the robot's base) overlaps obstacle {self.obstacles[k].name!r} "
-                        "at every configuration"
+                        f"{what}, fixed to the robot's base) overlaps obstacle "
+                        f"{self.obstacles[k].name!r} at every configuration"
                     )
 
 
