@@ -158,3 +158,34 @@ def test_a_task_without_scene_needs_one(capsys, tmp_path):
     scene = TASKS / "divider.scene.yaml"
     code, out, _ = _run(capsys, "check", path, "--at", "start", "--scene", scene)
     assert code == 0 and "verdict: SAFE" in out
+
+
+def test_a_replacement_moveit_scene_configures_the_robot(capsys, tmp_path):
+    """``--scene`` with MoveIt link padding: the padded link is checked, not the bare one."""
+    robot = RobotModel.builtin("arm6")
+
+    def scene(link: str, padding: float) -> Path:
+        text = (
+            "world:\n"
+            "  collision_objects:\n"
+            "    - id: table\n"
+            "      header: {frame_id: world}\n"
+            "      primitives: [{type: 1, dimensions: [0.6, 1.0, 0.4]}]\n"
+            "      primitive_poses: [{position: [0.65, 0.0, 0.2], orientation: [0, 0, 0, 1]}]\n"
+            f"link_padding:\n  - {{link_name: {link}, padding: {padding}}}\n"
+        )
+        path = tmp_path / f"scene_{padding}.yaml"
+        path.write_text(text)
+        return path
+
+    base = scene(robot.link_names[-1], 0.0)
+    code, out, err = _run(capsys, "check", DIVIDER, "--at", "start", "--scene", base, "--json")
+    assert code == 0, err
+    closest = json.loads(out)["robot"]["groups"]["links vs scene"]
+    gap, body = closest["distance_m"], closest["bodies"][0]
+    link = next(n for n in sorted(robot.link_names, key=len, reverse=True) if body.startswith(n))
+    assert 0.0 < gap < 0.2
+    padded = scene(link, gap + 0.01)
+    code, out, err = _run(capsys, "check", DIVIDER, "--at", "start", "--scene", padded)
+    assert code == 1, err
+    assert "robot: links vs scene: COLLIDING" in out

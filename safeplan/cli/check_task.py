@@ -13,6 +13,7 @@ is SAFE only when all of these hold.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -156,7 +157,9 @@ def run_at(args: argparse.Namespace) -> int:
     q, label = parse_configuration(args.at, task)
     scene = task.scene
     if args.scene is not None:
-        scene = load_scene(args.scene, package_dirs=args.package_dir)
+        scene = load_scene(args.scene, package_dirs=args.package_dir, with_robot=True)
+        # the robot as this scene configures it (MoveIt link padding, allowed pairs, ...)
+        task = dataclasses.replace(task, robot=task.robot.base.with_scene(scene.robot_content))
     if scene is None:
         raise InvalidInputError(
             "the task has no scene: give one with --scene SCENE", where=args.scenario

@@ -447,7 +447,9 @@ def mbm_trial(p: dict) -> dict:
     mode = p["mode"]
     out: dict = {k: p[k] for k in ("family", "index", "mode", "seed", "object")}
     robot = _panda()
-    full_scene = load_scene(p["scene"])
+    # The benchmark's own collision matrix is not applied: trials use the robot's SRDF
+    # pairs, as every planner compared here does (docs/evaluation.md, section 2).
+    full_scene = load_scene(p["scene"], with_robot=True)
     start, goal = read_motion_request(p["request"], robot.joint_names)
     scene, target = placement_scene(full_scene, robot, goal)
     out["target"] = target
