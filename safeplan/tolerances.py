@@ -57,6 +57,15 @@ class Tolerances:
         max_nesting: deepest nesting of lists and mappings in an input document.
         max_document_nodes: most values (after YAML aliases) in one input document.
         tilt_bound_warn_rad: tilt bound above which a warning asks whether degrees were meant.
+        cone_sides: sides K of the regular polygon that stands for a cone or disk bound
+            (one number for two sense variables) in the polytope: K / 2 slab pairs,
+            radius over-approximated by ``1 / cos(pi / K)`` (1.035 at K = 12). Measured
+            (docs/theory.md "Cone, disk and ball bounds"): against K = 64, demo margins
+            are 1.6 % (K = 8), 0.4 % (K = 12), 0.1 % (K = 16) larger on average; K = 12
+            costs 25 % more rows and about 16 % more build time than K = 8 at 1000
+            features, and nothing measurable at 10 to 100.
+        bound_axis_parallel: smallest ``|axis x n|`` (sines) of a ``tilt_axis`` or
+            ``offset_axis`` against the sensed (or, point-only edges, nominal) direction.
     """
 
     zero: float = 1e-12
@@ -99,6 +108,8 @@ class Tolerances:
     max_nesting: int = 100
     max_document_nodes: int = 1_000_000
     tilt_bound_warn_rad: float = 0.35
+    cone_sides: int = 12
+    bound_axis_parallel: float = 1e-3
 
 
 TOL = Tolerances()

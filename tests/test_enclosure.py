@@ -19,7 +19,7 @@ from safeplan.errors import EnclosureError
 from safeplan.geometry import Box as BoxShape
 from safeplan.io.scenario import scenario_from_dict
 from safeplan.margins import MarginModel
-from safeplan.pose import Feature, compute_pose_bounds
+from safeplan.pose import Feature, PosePolytope, compute_pose_bounds
 from safeplan.pose.rotations import exp_so3
 from safeplan.pose.sampling import extreme_consistent_poses, sample_consistent_poses
 from safeplan.pose.synthetic import box_features, random_pose
@@ -174,11 +174,16 @@ def test_tiny_tilt_bounds_make_the_two_polytopes_coincide():
     assert np.max(pb.polytope.widening) <= 1e-8 * 1e-3
 
 
-def test_first_order_polytope_lies_inside_the_guaranteed_one():
+def test_first_order_polytope_lies_inside_the_widened_walls():
+    # the widened walls hold the first-order polytope; the nominal-linearised walls
+    # hold every exactly consistent pose but may cut first-order corners that are not
     for seed in range(5):
         _, pb, _ = _case(seed, FEATURE_SETS["faces+edges"], 3.0)
-        V = pb.first_order_polytope.vertices()
-        assert np.all(_outside(pb.polytope, V) <= 0.0)
+        P1 = pb.first_order_polytope
+        V = P1.vertices()
+        P = pb.polytope
+        widened = PosePolytope(P.A[: P1.m], P.b[: P1.m], P.x_nominal, P.chart)
+        assert np.all(_outside(widened, V) <= 0.0)
 
 
 def test_first_order_polytope_misses_exact_poses_that_the_guaranteed_one_holds():
@@ -266,7 +271,7 @@ def test_kind_surrogates_are_bounded_by_their_models_over_the_box(kinds):
 
 
 def test_surrogate_bounds_hold_for_exactly_consistent_poses():
-    """lo <= surrogate <= hi whenever every residual is within its bound."""
+    """lo <= each design row's surrogate combination <= hi whenever every bound holds."""
     rng = np.random.default_rng(4)
     _, pb, _ = _case(7, FEATURE_SETS["mixed"], 3.0)
     zero = Box(np.zeros((6, 6)), "se3")
@@ -277,10 +282,12 @@ def test_surrogate_bounds_hold_for_exactly_consistent_poses():
             models, lo, hi = batch.model.enclosure(
                 batch.data, batch.eps, p.rotation, p.position, zero
             )
-            if batch.model.name == "edge_point":
-                continue  # its axes follow the centre pose; covered by the Monte Carlo test
-            vals = np.stack([m.c for m in models], 1)
-            assert np.all(vals >= lo - 1e-15) and np.all(vals <= hi + 1e-15)
+            design = batch.rows
+            # the rows of a cone / disk / ball combine their group's surrogates
+            vals = np.stack([m.c for m in models], 1) @ design.W.T
+            hi_r = hi[:, design.var]
+            lo_r = np.where(design.ball, -hi_r, lo[:, design.var])
+            assert np.all(vals >= lo_r - 1e-15) and np.all(vals <= hi_r + 1e-15)
 
 
 # ---------------------------------------------------------------------- verdicts

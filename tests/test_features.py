@@ -25,7 +25,7 @@ def face() -> dict:
         "model": {"normal": [0, 0, 1], "offset": 0.025},
         "point": [0.1, 0.2, 0.3],
         "normal": [0, 0, 1],
-        "bounds": {"offset": 0.001, "tilt": [0.009, 0.009]},
+        "bounds": {"offset": 0.001, "tilt": 0.009},
     }
 
 
@@ -42,14 +42,14 @@ def edge() -> dict:
         "model": {"point": [0.06, 0.04, 0.0], "direction": [0, 0, 1]},
         "point": [0.1, 0.2, 0.3],
         "direction": [0, 0, 1],
-        "bounds": {"position": [0.001, 0.001], "tilt": [0.009, 0.009]},
+        "bounds": {"position": 0.001, "tilt": 0.009},
     }
 
 
 def edge_point() -> dict:
     spec = edge()
     del spec["direction"]
-    spec["bounds"] = {"position": [0.001, 0.001]}
+    spec["bounds"] = {"position": 0.001}
     return spec
 
 
@@ -437,22 +437,28 @@ def test_huge_normal_is_normalised_not_zeroed(scale):
 
 
 @pytest.mark.parametrize(
-    ("base", "bounds", "eps"),
+    ("base", "bounds", "extra", "eps", "ball"),
     [
-        ("face", {"offset": 0.002, "tilt": 0.01}, [0.002, 0.01, 0.01]),
-        ("face_point", {"offset": 0.002}, [0.002]),
-        ("edge", {"position": 0.002, "tilt": 0.01}, [0.002, 0.002, 0.01, 0.01]),
-        ("edge", {"position": [0.001, 0.002], "tilt": 0.01}, [0.001, 0.002, 0.01, 0.01]),
-        ("edge_point", {"position": 0.003}, [0.003, 0.003]),
-        ("vertex", {"position": 0.004}, [0.004, 0.004, 0.004]),
-        ("vertex2", {"position": 0.004}, [0.004, 0.004]),
-        ("edge2", {"position": 0.001, "tilt": 0.02}, [0.001, 0.02]),
+        ("face", {"offset": 0.002, "tilt": 0.01}, {}, [0.002, 0.01, 0.01], (False, True)),
+        ("face", {"offset": 0.002, "tilt": [0.01, 0.02]}, {"tilt_axis": [1, 0, 0]},
+         [0.002, 0.01, 0.02], (False, False)),
+        ("face_point", {"offset": 0.002}, {}, [0.002], (False,)),
+        ("edge", {"position": 0.002, "tilt": 0.01}, {}, [0.002, 0.002, 0.01, 0.01], (True, True)),
+        ("edge", {"position": [0.001, 0.002], "tilt": 0.01}, {"offset_axis": [1, 0, 0]},
+         [0.001, 0.002, 0.01, 0.01], (False, True)),
+        ("edge_point", {"position": 0.003}, {}, [0.003, 0.003], (True,)),
+        ("vertex", {"position": 0.004}, {}, [0.004, 0.004, 0.004], (True,)),
+        ("vertex", {"position": [0.004, 0.004, 0.004]}, {}, [0.004, 0.004, 0.004], (False,)),
+        ("vertex2", {"position": 0.004}, {}, [0.004, 0.004], (True,)),
+        ("edge2", {"position": 0.001, "tilt": 0.02}, {}, [0.001, 0.02], (False, False)),
     ],
-)
-def test_scalar_bounds_broadcast(base, bounds, eps):
-    f = Feature.from_dict(modified(base, "bounds", bounds), 0, space_of(base))
+)  # fmt: skip
+def test_one_number_bounds_a_norm_and_a_list_a_box(base, bounds, extra, eps, ball):
+    spec = {**modified(base, "bounds", bounds), **extra}
+    f = Feature.from_dict(spec, 0, space_of(base))
     np.testing.assert_array_equal(f.eps, eps)
     assert len(f.eps) == len(f.sense)
+    assert f.ball == ball
 
 
 @pytest.mark.parametrize(

@@ -46,10 +46,11 @@ def _one(data, i):
     return {k: v[i : i + 1] for k, v in data.items()}
 
 
+@pytest.mark.parametrize("boxes", [False, True])
 @pytest.mark.parametrize("chart_name", ["local", "euler_zyz"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_analytic_jacobians_match_finite_differences(seed, chart_name):
-    _, pb = bounds_for(seed, KINDS_3D + KINDS_3D)
+def test_analytic_jacobians_match_finite_differences(seed, chart_name, boxes):
+    _, pb = bounds_for(seed, KINDS_3D + KINDS_3D, boxes=boxes)
     chart = pb.chart(chart_name)
     for batch, (R_y, t_y) in zip(pb.batches, pb.projected, strict=True):
         J = pose_jacobians(batch, chart, R_y, t_y)
@@ -57,10 +58,11 @@ def test_analytic_jacobians_match_finite_differences(seed, chart_name):
         np.testing.assert_allclose(J, J_fd, atol=1e-6 * max(1.0, np.abs(J).max()))
 
 
+@pytest.mark.parametrize("boxes", [False, True])
 @pytest.mark.parametrize("seed", [3, 4])
-def test_sense_rows_of_inverse_jacobian_are_residual_gradients(seed):
+def test_sense_rows_of_inverse_jacobian_are_residual_gradients(seed, boxes):
     """Row j of J^-1 is the gradient of sense variable j: the residual is f's inverse."""
-    _, pb = bounds_for(seed, KINDS_3D)
+    _, pb = bounds_for(seed, KINDS_3D, boxes=boxes)
     chart = pb.chart("local")
     for batch, (R_y, t_y) in zip(pb.batches, pb.projected, strict=True):
         m = len(batch.model.sense)

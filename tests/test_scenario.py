@@ -29,7 +29,7 @@ def face(z: float = 0.3) -> dict:
         "model": {"normal": [0, 0, 1], "offset": 0.025},
         "point": [0.0, 0.0, z],
         "normal": [0, 0, 1],
-        "bounds": {"offset": 0.001, "tilt": [0.009, 0.009]},
+        "bounds": {"offset": 0.001, "tilt": 0.009},
     }
 
 

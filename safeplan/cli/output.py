@@ -441,7 +441,7 @@ def format_pose_bounds(pb: PoseBounds) -> str:
         )
         for d in P.free_directions:
             lines.append("  " + np.array2string(d, precision=3, suppress_small=True))
-    worst = max(float(np.max(np.abs(r))) for r in pb.residuals())
+    worst = max(float(np.max(r)) for r in pb.bound_ratios())
     lines.append("")
     lines.append(f"worst weighted residual at the nominal pose: {worst:.3f} (<= 1 fits the bounds)")
     for w in pb.warnings:

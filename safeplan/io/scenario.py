@@ -6,7 +6,7 @@ Format (docs/formats.md)::
      "object": {"box": {"size": [0.12, 0.08, 0.05]}},
      "features": [{"kind": "face", "model": {"normal": [0, 0, 1], "offset": 0.025},
                    "point": [...], "normal": [...],
-                   "bounds": {"offset": 0.001, "tilt": [0.009, 0.009]}}, ...]}
+                   "bounds": {"offset": 0.001, "tilt": 0.009}}, ...]}
 
 Files are read by :func:`safeplan.io.files.read_document` (size, nesting, duplicate
 keys, one YAML number rule) and their numbers by :mod:`safeplan.io.values`.

@@ -51,15 +51,20 @@ __all__ = ["RowStack", "describe_trust_region", "guaranteed_polytope", "stack_ro
 class RowStack:
     """The first-order walls of every feature, in feature order, with what made them.
 
+    Each row bounds one combination ``W_r . s`` of a feature's sense variables (its
+    batch's :class:`~safeplan.pose.bound_shapes.Design`: one variable for a box
+    bound, a polygon or polyhedron direction for a norm bound), linearised at the
+    feature's projected pose: its sense-unit gradient is ``W_r . (rows of J^-1)``.
+
     Attributes:
         A: (m, n) unit normals (before the free-direction projection).
         b: (m,) right-hand sides of the first-order polytope.
         rows: row origins.
-        reach_unit: (m,) ``n_j . J_j``: row units per unit of the sense variable.
-        eps: (m,) the sense variable's bound.
+        reach_unit: (m,) row units per unit of the row's sense combination.
+        eps: (m,) the combination's bound.
         y_xi: (m, n) chart deviation of the row's projected pose from the nominal.
         batch: (m,) index of the row's batch; ``member`` (m,) its feature within the
-            batch; ``var`` (m,) its sense variable; ``side`` (m,) +1 upper, -1 lower wall.
+            batch; ``var`` (m,) its design row; ``side`` (m,) +1 upper, -1 lower wall.
     """
 
     A: np.ndarray
@@ -81,13 +86,20 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
     x_nom = chart.x_nominal
     for bi, (batch, (R_y, t_y)) in enumerate(zip(batches, projected, strict=True)):
         N, reach_unit, x_y = batch_rows(batch, chart, R_y, t_y)
+        design = batch.rows
+        eps = batch.eps[:, design.var]
+        if not design.identity:
+            # sense-unit gradients of the combinations W_r . s: W_r . (rows of J^-1)
+            grad = np.einsum("rm,kmn->krn", design.W, N / reach_unit[..., None])
+            norm = np.linalg.norm(grad, axis=-1)
+            N, reach_unit = grad / norm[..., None], 1.0 / norm
         k, m, n = N.shape
         centre = np.einsum("kmn,kn->km", N, x_y)
-        reach = reach_unit * batch.eps
+        reach = reach_unit * eps
         parts["A"].append(np.concatenate([N, -N], axis=1).reshape(-1, n))
         parts["b"].append(np.concatenate([centre + reach, reach - centre], axis=1).reshape(-1))
         parts["reach"].append(np.tile(reach_unit, (1, 2)).reshape(-1))
-        parts["eps"].append(np.tile(batch.eps, (1, 2)).reshape(-1))
+        parts["eps"].append(np.tile(eps, (1, 2)).reshape(-1))
         parts["y"].append(np.repeat(x_y - x_nom, 2 * m, axis=0))
         parts["bi"].append(np.full(2 * m * k, bi))
         parts["i"].append(np.repeat(np.arange(k), 2 * m))
@@ -96,7 +108,7 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
         tables.append(
             RowTable(
                 np.repeat(batch.indices, 2 * m),
-                np.tile(np.array(batch.model.sense), 2 * k),
+                np.tile(np.array(design.names), 2 * k),
                 np.tile(np.repeat([1, -1], m), k),
             )
         )
@@ -124,7 +136,11 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
 def surrogates(
     stack: RowStack, batches: Sequence[FeatureBatch], chart: Chart, box: Box
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per row: the Taylor model ``(c, g, M)`` of its sense variable's surrogate, ``lo``, ``hi``."""
+    """Per row: the Taylor model ``(c, g, M)`` of its sense combination's surrogate, ``lo``, ``hi``.
+
+    A norm-bounded row combines its group's surrogates by its direction ``w`` (unit):
+    ``c = w . c_j``, ``g = w . g_j``, ``M = |w| . M_j``, within the group's radius.
+    """
     nom = chart.nominal
     m_rows, n = stack.A.shape
     c = np.empty(m_rows)
@@ -137,12 +153,17 @@ def surrogates(
             batch.data, batch.eps, nom.rotation, nom.position, box
         )
         sel = np.nonzero(stack.batch == bi)[0]
-        i, j = stack.member[sel], stack.var[sel]
-        cb = np.stack([s.c for s in models], 1)
-        gb = np.stack([s.g for s in models], 1)
-        Mb = np.stack([s.M for s in models], 1)
-        c[sel], g[sel], M[sel] = cb[i, j], gb[i, j], Mb[i, j]
-        lo[sel], hi[sel] = lo_b[i, j], hi_b[i, j]
+        i, r = stack.member[sel], stack.var[sel]
+        design = batch.rows
+        W = design.W
+        cb = np.stack([s.c for s in models], 1) @ W.T
+        gb = np.einsum("rm,kmn->krn", W, np.stack([s.g for s in models], 1))
+        Mb = np.stack([s.M for s in models], 1) @ np.abs(W).T
+        j = design.var
+        hi_r = hi_b[:, j]
+        lo_r = np.where(design.ball[None, :], -hi_r, lo_b[:, j])
+        c[sel], g[sel], M[sel] = cb[i, r], gb[i, r], Mb[i, r]
+        lo[sel], hi[sel] = lo_r[i, r], hi_r[i, r]
     return c, g, M, lo, hi
 
 

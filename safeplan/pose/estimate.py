@@ -14,7 +14,7 @@ import numpy as np
 from safeplan.errors import InconsistentDataError, InvalidInputError
 from safeplan.pose.charts import Chart, Pose, make_chart
 from safeplan.pose.enclosure import RowStack, guaranteed_polytope, stack_rows
-from safeplan.pose.features import Feature, FeatureBatch, group_features
+from safeplan.pose.features import Feature, FeatureBatch, anchor_batches, group_features
 from safeplan.pose.nominal import NominalResult, estimate_nominal
 from safeplan.pose.polytope import PosePolytope
 from safeplan.pose.projection import project_nominal
@@ -139,9 +139,23 @@ class PoseBounds:
                 out[int(fi)] = r[i]
         return out
 
+    def bound_ratios(self, pose: Pose | None = None) -> list[np.ndarray]:
+        """Per feature, its residuals against its bounds (<= 1: consistent).
+
+        The norm over the bound for a cone / disk / ball, ``|r| / eps`` per variable
+        for a box.
+        """
+        pose = pose or self.nominal
+        out: list[np.ndarray] = [np.empty(0)] * len(self.features)
+        for b in self.batches:
+            r = b.bound_ratios(b.model.residual(b.data, pose.rotation, pose.position))
+            for i, fi in enumerate(b.indices):
+                out[int(fi)] = r[i]
+        return out
+
     def is_consistent(self, pose: Pose, slack: float = 0.0) -> bool:
         """Exact (non-linearised) check: every datum within its bounds at ``pose``."""
-        return all(np.all(np.abs(r) <= 1.0 + slack) for r in self.residuals(pose))
+        return all(np.all(r <= 1.0 + slack) for r in self.bound_ratios(pose))
 
     def deviation_extents(self) -> np.ndarray:
         """(n, 2) extents of each chart axis as deviations from the nominal (+-inf free)."""
@@ -323,6 +337,8 @@ def compute_pose_bounds(
     L = float(length_scale) if length_scale is not None else _length_scale(features, radius)
     batches = tuple(group_features(features))
     nom = estimate_nominal(features, batches, nominal or "wahba", L)
+    # cone / disk / ball polygons anchored to the object: frame invariant polytopes
+    batches = anchor_batches(batches, nom.pose.rotation)
     local = make_chart("se2" if space == "se2" else "local", nom.pose)
     projected = tuple(project_nominal(b, local, L)[:2] for b in batches)
     warnings = []
@@ -333,7 +349,7 @@ def compute_pose_bounds(
         (
             float(
                 np.max(
-                    np.abs(b.model.residual(b.data, nom.pose.rotation, nom.pose.position) / b.eps)
+                    b.bound_ratios(b.model.residual(b.data, nom.pose.rotation, nom.pose.position))
                 )
             )
             for b in batches

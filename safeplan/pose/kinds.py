@@ -17,7 +17,11 @@ a chart turns those twists into the columns of the pose Jacobian.
 Each kind also gives ``residual(R, t)``: the values the sense variables would
 need for the pose ``(R, t)`` to agree with the datum exactly (zero at the
 nominal datum, first-order equal to ``z_sense`` along ``f``). A pose is
-exactly consistent with the datum when ``|residual| <= eps``.
+exactly consistent with the datum when every bound holds: ``|residual_j| <= eps_j``
+for a box, ``|residual_group| <= eps`` for a norm (cone, disk, ball) bound
+(:mod:`safeplan.pose.bound_shapes`). Groups of sense variables are expressed in
+bases the batch carries (``e1``, ``e2`` tilts; ``f1``, ``f2`` edge offsets; ``B``
+vertex axes), so a norm bound's residual norm does not depend on them.
 
 Space ``se3`` uses 3-D vectors; space ``se2`` (the report's section 2) uses 2-D
 points and a scalar rotation.
@@ -144,7 +148,10 @@ def _tilt_models(v: Vector, data: dict, eps: np.ndarray) -> tuple[list[Scalar], 
 
     The tilt residuals are ``T1 = -(theta / sin theta) v . e2`` and
     ``T2 = (theta / sin theta) v . e1`` (theta the angle between n and v). As
-    ``|Tj| <= theta``, ``|v . e2| <= sin |T1|`` and ``|v . e1| <= sin |T2|``.
+    ``|Tj| <= theta``, ``|v . e2| <= sin |T1|`` and ``|v . e1| <= sin |T2|`` (a box).
+    For a cone ``theta <= eps``: ``(-v . e2, v . e1)`` has norm ``sin theta``, so every
+    unit combination ``w1 (-v . e2) + w2 (v . e1)`` lies within ``+-sin eps``, the bound
+    returned for each (the caller combines the models by its directions).
     """
     return [-v.dot_const(data["e2"]), v.dot_const(data["e1"])], _sin_bound(eps)
 
@@ -167,8 +174,10 @@ class KindModel:
 
     Array arguments of the methods are stacked over the k features of the kind:
     ``data`` is a dict of arrays (``p`` sensed points, ``n`` sensed unit vectors
-    with their tilt axes ``e1``, ``e2``, ``m`` model unit vectors, ``u`` model
-    points, ``d`` model plane offsets).
+    with their tilt axes ``e1``, ``e2`` and, for edges, offset axes ``f1``, ``f2``,
+    ``m`` model unit vectors, ``u`` model points, ``d`` model plane offsets, ``B``
+    (k, d, d) vertex axes as rows, ``g`` / ``a1``, ``a2`` a point-only edge's offset
+    axis (box) or object-frame axes (disk)).
     """
 
     name: str = ""
@@ -208,7 +217,9 @@ class KindModel:
         For sense variable j, a Taylor model ``s_j`` of a quantity that every exactly
         consistent pose keeps within ``[lo_j, hi_j]``: the residual itself where it is
         polynomial in the rotated model vectors, otherwise a polynomial quantity the
-        bound ``|residual_j| <= eps_j`` implies (docs/theory.md lists each one).
+        bound ``|residual_j| <= eps_j`` implies (docs/theory.md lists each one). For a
+        norm-bounded group (``batch.rows``), ``hi_j`` bounds ``|w . s_group|`` for every
+        unit ``w``, the same for each variable of the group.
 
         Args:
             data: the batch's stacked arrays.
@@ -418,7 +429,7 @@ class EdgePointDirection(KindModel):
         e1, e2 = data["e1"], data["e2"]
         z = _zeros3(k)
         omega = _stack_axes(k, z, z, e1, e2, z, n)
-        tau = _stack_axes(k, e1, e2, z, z, n, z)
+        tau = _stack_axes(k, data["f1"], data["f2"], z, z, n, z)
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
@@ -428,14 +439,13 @@ class EdgePointDirection(KindModel):
         base = t + data["u"] @ _rt(R)
         lam = np.sum(n * (p - base), -1) / np.sum(n * n_pred, -1)
         q = base + lam[..., None] * n_pred
-        e1, e2 = data["e1"], data["e2"]
         a = _rotvec_between(n, n_pred)
         return np.stack(
             [
-                np.sum(e1 * (q - p), -1),
-                np.sum(e2 * (q - p), -1),
-                np.sum(a * e1, -1),
-                np.sum(a * e2, -1),
+                np.sum(data["f1"] * (q - p), -1),
+                np.sum(data["f2"] * (q - p), -1),
+                np.sum(a * data["e1"], -1),
+                np.sum(a * data["e2"], -1),
             ],
             -1,
         )
@@ -450,24 +460,45 @@ class EdgePointDirection(KindModel):
     def enclosure(self, data, eps, R_nom, t_nom, box):
         v = _rotated_model(data, "m", R_nom, box)
         gap = _point_gap(data, R_nom, t_nom, box, line=True)
-        offsets = _line_offsets(v, gap, data["n"], [data["e1"], data["e2"]])
+        # |(n . v) (q' - p)| <= |q' - p|: each offset (box) or their norm (disk) carries over
+        offsets = _line_offsets(v, gap, data["n"], [data["f1"], data["f2"]])
         tilts, s = _tilt_models(v, data, eps[:, 2:])
         lo = np.column_stack([-eps[:, :2], -s])
         return offsets + tilts, lo, -lo
 
 
 class EdgePoint(KindModel):
-    """Edge sensed by a point only. Sense: two perpendicular offsets. Symmetry: four."""
+    """Edge sensed by a point only. Sense: two perpendicular offsets. Symmetry: four.
+
+    The offsets are the perpendicular gap from the sensed point to the predicted line,
+    in axes perpendicular to the predicted direction ``v = R m``: for a disk bound the
+    object's own axes ``R a1``, ``R a2`` (``a = tilt_axes(m)``, object frame), for a box
+    ``e1 = unit(g perp v)``, ``e2 = unit(v x g)`` about the file's ``offset_axis`` g.
+    """
 
     name = "edge_point"
     sense = ("offset1", "offset2")
     symmetry = ("slide", "rot_x", "rot_y", "rot_z")
     bounds = (("position", 2),)
 
+    @staticmethod
+    def _axes(data: dict, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Offset axes (..., k, 3) at rotations ``R`` (d, d) or (..., d, d)."""
+        if "g" not in data:
+            return data["a1"] @ _rt(R), data["a2"] @ _rt(R)
+        v = data["m"] @ _rt(R)
+        e2 = _unit(cross3(v, data["g"]))
+        return cross3(e2, v), e2
+
     def motion(self, data, R_y, t_y):
         n = np.einsum("kij,kj->ki", R_y, data["m"])
         k = n.shape[0]
-        e1, e2 = tilt_axes(n)
+        if "g" in data:
+            e2 = _unit(cross3(n, data["g"]))
+            e1 = cross3(e2, n)
+        else:
+            e1 = np.einsum("kij,kj->ki", R_y, data["a1"])
+            e2 = np.einsum("kij,kj->ki", R_y, data["a2"])
         z = _zeros3(k)
         omega = _stack_axes(k, z, z, z, _E3[0], _E3[1], _E3[2])
         tau = _stack_axes(k, e1, e2, n, z, z, z)
@@ -479,7 +510,7 @@ class EdgePoint(KindModel):
         n_pred = data["m"] @ _rt(R)
         base = t + data["u"] @ _rt(R)
         foot = base + np.sum((p - base) * n_pred, -1)[..., None] * n_pred
-        e1, e2 = tilt_axes(n_pred)
+        e1, e2 = self._axes(data, R)
         return np.stack([np.sum(e1 * (foot - p), -1), np.sum(e2 * (foot - p), -1)], -1)
 
     def seed(self, data, R, t):
@@ -490,29 +521,32 @@ class EdgePoint(KindModel):
         return np.broadcast_to(R, (k, 3, 3)).copy(), tk
 
     def enclosure(self, data, eps, R_nom, t_nom, box):
-        # the residual is the perpendicular gap delta = gap - (gap . v) v in the axes
-        # of the predicted direction v; its components along the nominal axes differ
-        # by at most |delta| |e(v) - e(v0)|, and |delta| <= |eps|
+        # the residual is the perpendicular gap delta = gap - (gap . v) v in axes
+        # perpendicular to the predicted direction v; the surrogates are its
+        # components along the nominal axes (fixed vectors)
         v = _rotated_model(data, "m", R_nom, box)
         gap = _point_gap(data, R_nom, t_nom, box, line=True)
         delta = gap - v.times(gap.dot(v))
-        m0 = data["m"] @ R_nom.T
-        e1, e2 = tilt_axes(m0)
-        rho = min(box.rot_max, 2.0)
+        e1, e2 = self._axes(data, R_nom)
+        models = [delta.dot_const(e1), delta.dot_const(e2)]
         circle = np.linalg.norm(eps, axis=1)
-        z_arm = np.linalg.norm(m0[:, :2], axis=1)  # |m0 x z|
-        x_arm = np.linalg.norm(m0[:, 1:], axis=1)  # |m0 x x|
-        same_z = z_arm - rho >= TOL.axis_pole
-        same_x = z_arm + rho < TOL.axis_pole
-        arm = np.where(same_z, z_arm, x_arm)
-        turn1 = np.where(
-            same_z | same_x, np.minimum(2.0, 2.0 * rho / np.maximum(arm, TOL.zero)), 2.0
-        )
-        turn2 = np.minimum(turn1 + rho, 2.0)
+        if "g" not in data:
+            # disk: |delta| <= eps, so |delta . w| <= eps for every unit w (and the
+            # components along any fixed unit vectors)
+            hi = np.column_stack([eps[:, 0], eps[:, 0]])
+            return models, -hi, hi
+        # box about g: the moving axes differ from the nominal ones by at most
+        # |e2(v) - e2(v0)| <= 2 rho / |v0 x g| and |e1(v) - e1(v0)| <= that + rho
+        # (|v - v0| <= rho); |delta| <= |eps|
+        m0 = data["m"] @ R_nom.T
+        rho = min(box.rot_max, 2.0)
+        arm = np.linalg.norm(cross3(m0, data["g"]), axis=1)
+        turn2 = np.minimum(2.0, 2.0 * rho / np.maximum(arm, TOL.zero))
+        turn1 = np.minimum(turn2 + rho, 2.0)
         s1 = np.minimum(eps[:, 0] + circle * turn1, circle)
         s2 = np.minimum(eps[:, 1] + circle * turn2, circle)
         hi = np.column_stack([s1, s2])
-        return [delta.dot_const(e1), delta.dot_const(e2)], -hi, hi
+        return models, -hi, hi
 
 
 class Vertex(KindModel):
@@ -527,23 +561,25 @@ class Vertex(KindModel):
     def motion(self, data, R_y, t_y):
         k = data["p"].shape[0]
         z = _zeros3(k)
+        B = data["B"]
         omega = _stack_axes(k, z, z, z, _E3[0], _E3[1], _E3[2])
-        tau = _stack_axes(k, _E3[0], _E3[1], _E3[2], z, z, z)
+        tau = _stack_axes(k, B[:, 0], B[:, 1], B[:, 2], z, z, z)
         return Motion(omega, tau)
 
     def residual(self, data, R, t):
         t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
-        return t + data["u"] @ _rt(R) - data["p"]
+        return np.einsum("kij,...kj->...ki", data["B"], t + data["u"] @ _rt(R) - data["p"])
 
     def seed(self, data, R, t):
         k = data["p"].shape[0]
         return np.broadcast_to(R, (k, 3, 3)).copy(), data["p"] - data["u"] @ R.T
 
     def enclosure(self, data, eps, R_nom, t_nom, box):
+        # exact: the residual is linear in the gap; a ball's |gap| <= eps bounds every
+        # unit combination of its components by eps too
         gap = _point_gap(data, R_nom, t_nom, box)
-        k = eps.shape[0]
-        axes = [np.broadcast_to(e, (k, 3)) for e in _E3]
-        return [gap.dot_const(e) for e in axes], -eps, eps.copy()
+        B = data["B"]
+        return [gap.dot_const(B[:, j]) for j in range(3)], -eps, eps.copy()
 
 
 # ====================================================================== se2 kinds
@@ -568,13 +604,12 @@ class Vertex2(KindModel):
     def motion(self, data, R_y, t_y):
         k = data["p"].shape[0]
         z2, one, zero = np.zeros((k, 2)), np.ones((k, 1)), np.zeros((k, 1))
-        return Motion(
-            _stack_axes(k, zero, zero, one), _stack_axes(k, np.eye(2)[0], np.eye(2)[1], z2)
-        )
+        B = data["B"]
+        return Motion(_stack_axes(k, zero, zero, one), _stack_axes(k, B[:, 0], B[:, 1], z2))
 
     def residual(self, data, R, t):
         t = np.asarray(t)[..., None, :]  # broadcast over leading pose axes
-        return t + data["u"] @ _rt(R) - data["p"]
+        return np.einsum("kij,...kj->...ki", data["B"], t + data["u"] @ _rt(R) - data["p"])
 
     def seed(self, data, R, t):
         k = data["p"].shape[0]
@@ -582,8 +617,8 @@ class Vertex2(KindModel):
 
     def enclosure(self, data, eps, R_nom, t_nom, box):
         gap = _point_gap(data, R_nom, t_nom, box)
-        k = eps.shape[0]
-        return [gap.dot_const(np.broadcast_to(e, (k, 2))) for e in np.eye(2)], -eps, eps.copy()
+        B = data["B"]
+        return [gap.dot_const(B[:, j]) for j in range(2)], -eps, eps.copy()
 
 
 class Edge2PointDirection(KindModel):

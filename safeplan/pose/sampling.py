@@ -119,9 +119,16 @@ def extreme_consistent_poses(
     scale = _search_scale(bounds, chart)
 
     def margins(u: np.ndarray) -> np.ndarray:
-        r = np.concatenate(bounds.residuals(chart.pose(x0 + scale * u)))
+        pose = chart.pose(x0 + scale * u)
+        # box bounds: 1 -+ r per variable; cone / disk / ball bounds: 1 - |r|^2
+        parts = [
+            b.rows.smooth_margins(
+                b.model.residual(b.data, pose.rotation, pose.position) / b.eps
+            ).reshape(-1)
+            for b in bounds.batches
+        ]
         # a hair inside: SLSQP may end a rounding step outside its constraints
-        return np.concatenate([1.0 - r, 1.0 + r]) - 1e-7
+        return np.concatenate(parts) - 1e-7
 
     out = []
     for c in np.atleast_2d(np.asarray(directions, float)):

@@ -3,7 +3,8 @@
 Used by the tests, the benchmarks, the error study and the shipped demo
 scenario. Every datum is perturbed inside its bounds and checked exactly
 against the true pose, so the true pose is consistent with the data by
-construction.
+construction. Bounds are one number per group (docs/formats.md): tilts are drawn
+uniformly in the cone, edge offsets in the disk, vertex errors in the ball.
 """
 
 from __future__ import annotations
@@ -67,9 +68,16 @@ def _box_elements(size: np.ndarray):
     return faces, edges, verts
 
 
+def _in_ball(rng, dim: int, radius: float) -> np.ndarray:
+    """A point uniform in the ``dim``-ball of ``radius``."""
+    d = rng.normal(size=dim)
+    return d / np.linalg.norm(d) * radius * rng.uniform() ** (1.0 / dim)
+
+
 def _perturb_dir(rng, n, eps_tilt):
+    """``n`` tilted by an angle uniform in the cone of half-angle ``eps_tilt`` (by area)."""
     e1, e2 = tilt_axes(n[None])
-    a = rng.uniform(-1, 1, 2) * eps_tilt
+    a = _in_ball(rng, 2, eps_tilt)
     return exp_so3(-(a[0] * e1[0] + a[1] * e2[0])) @ n
 
 
@@ -92,7 +100,8 @@ def box_features(
             faces / edges / vertices are used in turn.
         position_error_m: bound on every offset / position error.
         tilt_error_rad: bound on every tilt.
-        fill: errors are drawn uniformly in ``+-fill * bound``.
+        fill: errors are drawn uniformly in the cone / disk / ball of ``fill * bound``
+            (offsets of faces in ``+-fill * bound``).
 
     Returns:
         Feature dicts whose data are consistent with ``pose`` within their bounds.
@@ -135,7 +144,7 @@ def _spec(rng, kind: str, element, R, t, ep: float, et: float, fill: float) -> d
         spec["point"] = p.tolist()
         if kind == "face":
             spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
-            spec["bounds"] = {"offset": ep, "tilt": [et, et]}
+            spec["bounds"] = {"offset": ep, "tilt": et}
         else:
             spec["bounds"] = {"offset": ep}
         return spec
@@ -143,23 +152,23 @@ def _spec(rng, kind: str, element, R, t, ep: float, et: float, fill: float) -> d
         u, m, q = element
         n_true = R @ m
         e1, e2 = tilt_axes(n_true[None])
-        off = rng.uniform(-fill, fill, 2) * ep
+        off = _in_ball(rng, 2, fill * ep)
         p = R @ q + t + off[0] * e1[0] + off[1] * e2[0]
         spec = {"kind": "edge", "model": {"point": u.tolist(), "direction": m.tolist()}}
         spec["point"] = p.tolist()
         if kind == "edge":
             spec["direction"] = _perturb_dir(rng, n_true, fill * et).tolist()
-            spec["bounds"] = {"position": [ep, ep], "tilt": [et, et]}
+            spec["bounds"] = {"position": ep, "tilt": et}
         else:
-            spec["bounds"] = {"position": [ep, ep]}
+            spec["bounds"] = {"position": ep}
         return spec
     (u,) = element
-    p = R @ u + t + rng.uniform(-fill, fill, 3) * ep
+    p = R @ u + t + _in_ball(rng, 3, fill * ep)
     return {
         "kind": "vertex",
         "model": {"point": u.tolist()},
         "point": p.tolist(),
-        "bounds": {"position": [ep, ep, ep]},
+        "bounds": {"position": ep},
     }
 
 
@@ -179,8 +188,8 @@ def _sensed_features(rng, kinds, pick, pose: Pose, ep: float, et: float, fill: f
         for _ in range(50):
             spec = _spec(rng, kind, pick(slot, used[slot]), R, t, ep, et, fill)
             f = Feature.from_dict(spec)
-            r = f.model_kind.residual(group_features([f])[0].data, R, t)[0] / f.eps
-            if np.all(np.abs(r) <= 1.0):
+            r = f.bound_ratios(f.model_kind.residual(group_features([f])[0].data, R, t)[0])
+            if np.all(r <= 1.0):
                 break
         used[slot] += 1
         out.append(spec)

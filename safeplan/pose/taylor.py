@@ -17,6 +17,9 @@ rotation, has the closed-form remainder (``v_perp`` the part of v orthogonal to 
 (planar: ``|R(a) v - v - a Jv| <= a^2 |v| / 2``).
 
 Vector models carry one Euclidean bound ``M`` on the norm of their remainder.
+Every bound is invariant under a rotation of the reference frame (norms are taken
+of whole vectors, maxima over the box's corners), so data moved rigidly to another
+frame get the same remainders.
 Everything is vectorised over k features: ``c`` is (k,) or (k, d), ``g`` (k, n) or
 (k, d, n), ``M`` (k,).
 """
@@ -64,11 +67,21 @@ class Box:
         return np.sum(np.abs(self.T), axis=1)
 
     @cached_property
+    def corners(self) -> np.ndarray:
+        """(2^(n-1), n) box coordinates ``u`` of one corner of each opposite pair."""
+        return np.array([(1.0, *c) for c in product((-1.0, 1.0), repeat=self.n - 1)])
+
+    @cached_property
     def rot_max(self) -> float:
         """Largest rotation angle ``|w|`` over the box (radians), exact: a corner attains it."""
         rows = self.T[3:] if self.space == "se3" else self.T[2:]
-        corners = np.array(list(product((-1.0, 1.0), repeat=self.n)))
-        return float(np.max(np.linalg.norm(corners @ rows.T, axis=1)))
+        return float(np.max(np.linalg.norm(self.corners @ rows.T, axis=1)))
+
+    def sup_norm(self, G: np.ndarray) -> np.ndarray:
+        """``max |G xi|`` over the box for matrices G (k, d, n), exact (a corner attains it)."""
+        GT = G @ self.T  # (k, d, n)
+        vals = np.einsum("kdn,cn->kcd", GT, self.corners)
+        return np.sqrt(np.max(np.sum(vals * vals, axis=-1), axis=-1))
 
     def sup_linear(self, g: np.ndarray) -> np.ndarray:
         """``max |g . xi|`` over the box for gradients g (..., n)."""
@@ -177,8 +190,8 @@ class Vector:
 
     # ------------------------------------------------------------------ arithmetic
     def sup_linear_norm(self) -> np.ndarray:
-        """(k,) bound of ``|G xi|`` over the box (componentwise maxima, then the norm)."""
-        return np.linalg.norm(self.box.sup_linear(self.G), axis=1)
+        """(k,) ``max |G xi|`` over the box (exact, at a corner; frame invariant)."""
+        return self.box.sup_norm(self.G)
 
     def sup_affine_norm(self) -> np.ndarray:
         """(k,) bound of ``|c + G xi|`` over the box."""
@@ -223,7 +236,7 @@ class Vector:
         box = self.box
         c = self.c * s.c[:, None]
         G = self.G * s.c[:, None, None] + self.c[:, :, None] * s.g[:, None, :]
-        quad = np.linalg.norm(box.sup_linear(self.G) * box.sup_linear(s.g)[:, None], axis=1)
+        quad = self.sup_linear_norm() * box.sup_linear(s.g)
         M = quad + self.sup_affine_norm() * s.M + s.sup_affine() * self.M + self.M * s.M
         return Vector(c, G, M, box)
 

@@ -24,9 +24,7 @@ features:
   - 0.4081256257
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: face
   model:
     normal:
@@ -44,9 +42,7 @@ features:
   - 0.8802534779
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: face
   model:
     normal:
@@ -64,9 +60,7 @@ features:
   - -0.2202809978
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: face
   model:
     normal:
@@ -84,9 +78,7 @@ features:
   - -0.4212661531
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: face
   model:
     normal:
@@ -104,9 +96,7 @@ features:
   - -0.8799282456
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: face
   model:
     normal:
@@ -124,9 +114,7 @@ features:
   - 0.2177856056
   bounds:
     offset: 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    tilt: 0.0087266463
 - kind: edge
   model:
     point:
@@ -146,12 +134,8 @@ features:
   - -0.3165343434
   - -0.4092105495
   bounds:
-    position:
-    - 0.001
-    - 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    position: 0.001
+    tilt: 0.0087266463
 - kind: edge
   model:
     point:
@@ -171,9 +155,5 @@ features:
   - 0.362327151
   - -0.8854188879
   bounds:
-    position:
-    - 0.001
-    - 0.001
-    tilt:
-    - 0.0087266463
-    - 0.0087266463
+    position: 0.001
+    tilt: 0.0087266463
