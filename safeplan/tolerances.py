@@ -50,6 +50,7 @@ class Tolerances:
             is a unit mistake, not a safety margin).
         max_time_limit_s: largest planning time limit.
         max_seed: largest planner seed (OMPL takes 32-bit seeds).
+        max_demo_samples: most object poses in the demo's Monte Carlo re-check.
         max_features: most sensed features in one scenario.
         max_scene_parts: most obstacles or shapes in one scene.
         max_mesh_vertices: most vertices of one mesh.
@@ -101,6 +102,7 @@ class Tolerances:
     max_link_scale: float = 100.0
     max_time_limit_s: float = 86400.0
     max_seed: int = 4294967295
+    max_demo_samples: int = 10_000
     max_features: int = 100_000
     max_scene_parts: int = 10_000
     max_mesh_vertices: int = 1_000_000

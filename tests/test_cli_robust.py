@@ -405,11 +405,12 @@ def test_demo_png_is_written_atomically(capsys, tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["clearance"]
 
 
-@pytest.mark.parametrize("samples", ["0", "-3"])
-def test_demo_needs_a_positive_sample_count(capsys, samples):
+@pytest.mark.parametrize("samples", ["0", "-3", "10001", "1000000000000"])
+def test_demo_needs_a_bounded_positive_sample_count(capsys, samples):
+    # 10**12 poses would re-check for days (the fuzzer's find): refused before any work
     assert main(["demo", "--samples", samples, "--no-png"]) == EXIT_INVALID
     assert one_line(capsys.readouterr().err) == (
-        f"error: invalid input: --samples: must be a positive integer, got {samples}"
+        f"error: invalid input: --samples: must be an integer in 1 .. 10000, got {samples}"
     )
 
 

@@ -121,6 +121,7 @@ def _run(argv: Sequence[str] | None) -> int:
         args = parser.parse_args(argv)
         if not getattr(args, "command", None):
             parser.print_help()
+            _say(f"error: no command given (one of: {', '.join(COMMANDS)})")
             return EXIT_INVALID
         module = importlib.import_module(args._module)
         return int(module.run(args))

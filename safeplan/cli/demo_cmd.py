@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from safeplan.errors import InvalidInputError
+from safeplan.io.values import short_repr
+from safeplan.tolerances import TOL
 
 __all__ = ["add_arguments", "demo_task_path", "run"]
 
@@ -32,7 +34,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--png", default="safeplan-demo-clearance.png", help="clearance plot to write (viz extra)"
     )
     parser.add_argument("--no-png", action="store_true", help="do not write the plot")
-    parser.add_argument("--samples", type=int, default=40, help="object poses in the re-check")
+    parser.add_argument(
+        "--samples",
+        type=int,
+        default=40,
+        help=f"object poses in the re-check (1 .. {TOL.max_demo_samples})",
+    )
 
 
 def _plot(s: np.ndarray, d: np.ndarray, out: str) -> str | None:
@@ -70,8 +77,11 @@ def run(args: argparse.Namespace) -> int:
     from safeplan.planning.task import load_task, run_task
     from safeplan.pose.sampling import sample_polytope
 
-    if args.samples < 1:
-        raise InvalidInputError(f"must be a positive integer, got {args.samples}", "--samples")
+    if not 1 <= args.samples <= TOL.max_demo_samples:
+        raise InvalidInputError(
+            f"must be an integer in 1 .. {TOL.max_demo_samples}, got {short_repr(args.samples)}",
+            "--samples",
+        )
     t0 = time.perf_counter()
     path = demo_task_path()
     task = load_task(path)

@@ -28,6 +28,8 @@ __all__ = ["read_document"]
 _MB = 10**6  # messages give sizes in decimal megabytes
 #: a JSON string (possibly a key, then its colon) or a bracket, for locating duplicates
 _JSON_TOKEN = re.compile(r'"(?:[^"\\]|\\.)*"(\s*:)?|[\[\]{}]', re.S)
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
+_JSON_EMPTY = re.compile(r"\[\s+\]|\{\s+\}")
 
 
 def read_document(path: str | Path) -> object:
@@ -99,6 +101,10 @@ def _unique_pairs(pairs: list[tuple[str, object]]) -> dict:
 
 def _parse_json(text: str, where: str) -> object:
     too_deep = f"nested deeper than {TOL.max_nesting} levels"
+    # Python's parser builds the whole document first: count its values beforehand, so a
+    # file within the size limit cannot cost gigabytes (33 million ``[]`` in 100 MB)
+    if len(text) > TOL.max_document_nodes and _json_value_count(text) > TOL.max_document_nodes:
+        raise InvalidInputError(f"more than {TOL.max_document_nodes} values", where=where)
     try:
         doc = json.loads(text, object_pairs_hook=_unique_pairs)
     except json.JSONDecodeError as exc:
@@ -115,6 +121,28 @@ def _parse_json(text: str, where: str) -> object:
     if problem is not None:
         raise InvalidInputError(problem, where=where)
     return doc
+
+
+def _json_value_count(text: str) -> int:
+    """The number of values :func:`_shape_problem` would count, read off the raw text.
+
+    Outside strings, every value but the root follows one ``[``, ``,`` or ``:``, and every
+    key one ``{`` or ``,``; an empty ``[]`` or ``{}`` has a bracket but nothing after it.
+    Exact for valid JSON whenever it matters (at most the limit, or past it), for
+    malformed text an estimate (its parse fails anyway). A value takes at least one
+    character, so this is only needed for texts longer than the limit.
+    """
+    bare = _JSON_STRING.sub('""', text)
+    count = 1 + bare.count("[") + bare.count("{") + bare.count(",") + bare.count(":")
+    count -= bare.count("[]") + bare.count("{}")
+    if count <= TOL.max_document_nodes:
+        return count
+    # empty brackets with blanks inside ("[ ]") were counted as one value each: there
+    # are at most as many as blanks, and counting them exactly takes a slow regex
+    blanks = sum(bare.count(c) for c in " \t\n\r")
+    if count - blanks > TOL.max_document_nodes:
+        return count
+    return count - _JSON_EMPTY.subn("", bare)[1]
 
 
 def _duplicate_json_key(text: str, key: str) -> str:
