@@ -58,6 +58,9 @@ class Tolerances:
         max_nesting: deepest nesting of lists and mappings in an input document.
         max_document_nodes: most values (after YAML aliases) in one input document.
         tilt_bound_warn_rad: tilt bound above which a warning asks whether degrees were meant.
+        decomposition_time_s: wall-clock limit of one convex decomposition (coacd, in a
+            child process); past it the mesh's convex hull is used.
+        decomposition_memory_bytes: address-space limit of that child process.
         cone_sides: sides K of the regular polygon that stands for a cone or disk bound
             (one number for two sense variables) in the polytope: K / 2 slab pairs,
             radius over-approximated by ``1 / cos(pi / K)`` (1.035 at K = 12). Measured
@@ -110,6 +113,8 @@ class Tolerances:
     max_nesting: int = 100
     max_document_nodes: int = 1_000_000
     tilt_bound_warn_rad: float = 0.35
+    decomposition_time_s: float = 10.0
+    decomposition_memory_bytes: int = 2**30
     cone_sides: int = 12
     bound_axis_parallel: float = 1e-3
 

@@ -142,16 +142,10 @@ def test_mesh_loading_scale_and_pieces():
 
 
 def test_mesh_without_coacd_uses_hull(monkeypatch):
-    import builtins
+    import sys
 
-    real_import = builtins.__import__
-
-    def fake(name, *a, **k):
-        if name == "coacd":
-            raise ImportError("no coacd")
-        return real_import(name, *a, **k)
-
-    monkeypatch.setattr(builtins, "__import__", fake)
+    # a None entry makes both ``import coacd`` and ``importlib.util.find_spec`` fail
+    monkeypatch.setitem(sys.modules, "coacd", None)
     m = shape_from_spec({"mesh": {"path": "l_bracket.stl"}}, "object", DATA)
     (piece,) = m.convex_pieces()
     assert len(piece) == len(m.hull_vertices())

@@ -13,7 +13,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
+
+from safeplan.errors import SafeplanWarning
+from safeplan.geometry import Mesh
 
 #: wall-clock limit of one child process; the commands tested take ~1-3 s
 CHILD_TIMEOUT_S = 120
@@ -97,3 +102,52 @@ def test_check_with_a_huge_curved_obstacle_ends_with_its_verdict(
     if status == "safe":
         # the 1000 m sphere's surface is 0.3 - 0.04 m from the box top (within its 1 mm data)
         assert 0.0 < entry["distance_m"] < 0.3
+
+
+# ------------------------------------------------- 2. convex decomposition is bounded
+def _thin_l_prism():
+    """A watertight L-shaped plate, 0.1 m arms 1 cm thick (12 vertices, 20 triangles)."""
+    xy = np.array([(0, 0), (0.1, 0), (0.1, 0.01), (0.01, 0.01), (0.01, 0.1), (0, 0.1)])
+    V = np.vstack([np.c_[xy, np.zeros(6)], np.c_[xy, np.full(6, 0.01)]])
+    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
+    F = [t[::-1] for t in cap] + [tuple(i + 6 for i in t) for t in cap]
+    for i in range(6):
+        j = (i + 1) % 6
+        F += [(i, j, j + 6), (i, j + 6, i + 6)]
+    return V, np.array(F)
+
+
+def test_a_thin_l_shape_is_decomposed_into_pieces_covering_it():
+    pytest.importorskip("coacd")
+    V, F = _thin_l_prism()
+    mesh = Mesh(V, F, source="L plate")
+    assert not mesh.is_convex
+    pieces = mesh.convex_pieces()
+    assert len(pieces) >= 2
+    # every triangle lies in some piece, and the pieces stay far inside the hull
+    inside = np.zeros(len(F), dtype=bool)
+    for p in pieces:
+        eq = ConvexHull(p).equations
+        inside |= (
+            np.all(V[F].reshape(-1, 3) @ eq[:, :3].T + eq[:, 3] <= 1e-9, axis=1)
+            .reshape(-1, 3)
+            .all(axis=1)
+        )
+    assert inside.all()
+    assert sum(ConvexHull(p).volume for p in pieces) < 0.5 * ConvexHull(V).volume
+
+
+def test_a_triangle_soup_that_coacd_cannot_finish_falls_back_to_the_hull():
+    # ten loose random triangles: coacd ran for minutes and gigabytes on such soups;
+    # the child process is killed at TOL.decomposition_time_s and the hull is used
+    pytest.importorskip("coacd")
+    rng = np.random.default_rng(0)
+    V = rng.normal(size=(30, 3)) * 0.05
+    mesh = Mesh(V, np.arange(30).reshape(-1, 3), source="soup")
+    with pytest.warns(SafeplanWarning, match=r"soup: convex decomposition \(coacd\) failed: "):
+        pieces = mesh.convex_pieces()
+    (hull,) = pieces
+    assert sorted(map(tuple, hull)) == sorted(map(tuple, mesh.hull_vertices()))
+    # the answer is cached by content: a second mesh with the same data does not rerun it
+    again = Mesh(V.copy(), np.arange(30).reshape(-1, 3), source="soup")
+    assert len(again.convex_pieces()) == 1

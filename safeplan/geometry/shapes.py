@@ -567,6 +567,142 @@ def _cover_triangles(pieces: list[np.ndarray], tris: np.ndarray) -> list[np.ndar
     return out
 
 
+# coacd's settings: its defaults, spelled out (they are part of the cached answer)
+_COACD_SETTINGS = {"threshold": 0.05, "preprocess_mode": "auto", "max_ch_vertex": 256, "seed": 0}
+# decompositions by content (vertices, faces, settings) within this process
+_DECOMPOSITIONS: dict[str, tuple[np.ndarray, ...] | None] = {}
+
+
+def _decompose(vertices: np.ndarray, faces: np.ndarray, what: str) -> tuple[np.ndarray, ...] | None:
+    """The convex pieces (each (k, 3) vertices) coacd finds for a mesh, or None.
+
+    coacd runs in a child process (:func:`_decompose_child`) with an address-space
+    limit of ``TOL.decomposition_memory_bytes`` and is killed after
+    ``TOL.decomposition_time_s``: it can loop, exhaust memory or crash on small
+    non-convex meshes (measured: 10-60-triangle soups ran for minutes and 1.8 GB;
+    some settings segfault). None when coacd is not installed, or with a
+    :class:`~safeplan.errors.SafeplanWarning` when it did not finish; the caller
+    then uses the hull. Results are cached by content within the process.
+    """
+    import hashlib
+    import importlib.util
+
+    # found without loading it: coacd's native code runs only in the child
+    if importlib.util.find_spec("coacd") is None:
+        return None
+    V = np.ascontiguousarray(vertices, dtype=float)
+    F = np.ascontiguousarray(faces, dtype=np.int64)
+    key = hashlib.sha256(V.tobytes() + b"|" + F.tobytes() + repr(_COACD_SETTINGS).encode())
+    key = key.hexdigest()
+    if key not in _DECOMPOSITIONS:
+        _DECOMPOSITIONS[key] = _decompose_in_child(V, F, what)
+    return _DECOMPOSITIONS[key]
+
+
+def _decompose_in_child(
+    V: np.ndarray, F: np.ndarray, what: str, limit_s: float | None = None
+) -> tuple[np.ndarray, ...] | None:
+    """Pieces from coacd in a child process killed after ``limit_s`` (``TOL`` default)."""
+    import io
+    import subprocess
+    import sys
+    import warnings
+
+    from safeplan.errors import SafeplanWarning
+
+    payload = io.BytesIO()
+    np.savez(payload, vertices=V, faces=F)
+    code = "from safeplan.geometry.shapes import _decompose_child; _decompose_child()"
+    limit_s = TOL.decomposition_time_s if limit_s is None else float(limit_s)
+    budget = f"{limit_s:g} s and {TOL.decomposition_memory_bytes / 2**30:g} GiB"
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", code],
+            input=payload.getvalue(),
+            capture_output=True,
+            timeout=limit_s,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        reason = f"it did not finish within {limit_s:g} s"
+    except OSError as exc:
+        reason = f"its process could not start ({exc})"
+    else:
+        pieces = _read_pieces(proc.stdout) if proc.returncode == 0 else None
+        if pieces is not None:
+            return pieces
+        reason = _child_failure(proc, budget)
+    warnings.warn(
+        f"{what}: convex decomposition (coacd) failed: {reason}; using the mesh's convex "
+        "hull instead, which contains the mesh (safe, but looser)",
+        SafeplanWarning,
+        stacklevel=2,
+    )
+    return None
+
+
+def _read_pieces(data: bytes) -> tuple[np.ndarray, ...] | None:
+    """The pieces a child wrote (an ``.npz`` of ``p0, p1, ...``), None if unreadable."""
+    import io
+    import zipfile
+
+    try:
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            pieces = [np.asarray(z[f"p{i}"], dtype=float) for i in range(int(z["count"]))]
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
+        return None
+    pieces = [p.reshape(-1, 3) for p in pieces]
+    pieces = [
+        p for p in pieces if p.shape[0] >= 4 and np.all(np.isfinite(p)) and _hull_volume_ok(p)
+    ]
+    return tuple(pieces) if pieces else None
+
+
+def _child_failure(proc, budget: str) -> str:
+    """One phrase saying why the decomposition child failed."""
+    import signal
+
+    if proc.returncode < 0:
+        try:
+            name = signal.Signals(-proc.returncode).name
+        except ValueError:
+            name = f"signal {-proc.returncode}"
+        return f"its process ended with {name} (limits: {budget})"
+    if proc.returncode == 0:
+        return "it returned no usable piece"
+    last = proc.stderr.decode(errors="replace").strip().splitlines()
+    detail = f": {last[-1][:200]}" if last else ""
+    return f"its process exited with status {proc.returncode} (limits: {budget}){detail}"
+
+
+def _decompose_child() -> None:
+    """Child-process entry: read an ``.npz`` mesh on stdin, write coacd's pieces to stdout.
+
+    The address space is limited first, so an allocation past the budget fails in
+    the child; coacd's own printing is sent to stderr, away from the result.
+    """
+    import io
+    import os
+    import resource
+    import sys
+
+    limit = int(TOL.decomposition_memory_bytes)
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    with np.load(io.BytesIO(sys.stdin.buffer.read()), allow_pickle=False) as z:
+        V, F = np.asarray(z["vertices"], float), np.asarray(z["faces"], np.int64)
+    import coacd
+
+    coacd.set_log_level("error")
+    parts = coacd.run_coacd(coacd.Mesh(V, F), **_COACD_SETTINGS)
+    result = io.BytesIO()
+    arrays = {f"p{i}": np.asarray(v, dtype=float) for i, (v, _) in enumerate(parts)}
+    np.savez(result, count=len(parts), **arrays)
+    out.write(result.getvalue())
+    out.flush()
+
+
 def _reindex(hull) -> np.ndarray:
     """Hull triangles indexing the hull's vertex list (``points[hull.vertices]``)."""
     remap = np.full(hull.points.shape[0], -1, dtype=np.int64)
@@ -751,19 +887,22 @@ class Mesh(Shape):
     def _pieces(self) -> tuple[np.ndarray, ...]:
         if self.is_convex:
             return (self.hull_vertices(),)
-        try:
-            import coacd
-        except ImportError:
-            return (self.hull_vertices(),)
-        coacd.set_log_level("error")
-        parts = coacd.run_coacd(coacd.Mesh(self.vertices, self.faces))
-        pieces = [np.asarray(v, dtype=float) for v, _ in parts if len(v) >= 4]
+        pieces = _decompose(self.vertices, self.faces, self.source or "mesh")
         if not pieces:
             return (self.hull_vertices(),)
-        return tuple(_cover_triangles(pieces, self.vertices[self.faces]))
+        return tuple(_cover_triangles(list(pieces), self.vertices[self.faces]))
 
     def convex_pieces(self) -> tuple[np.ndarray, ...]:
-        """Convex pieces by coacd (``pip install 'safeplan[decomp]'``), else the hull."""
+        """Convex pieces covering the mesh: coacd's, else the mesh's convex hull.
+
+        coacd (``pip install 'safeplan[decomp]'``) runs in a child process bounded
+        by ``TOL.decomposition_time_s`` and ``TOL.decomposition_memory_bytes``: on
+        small non-convex meshes it has run for minutes, taken gigabytes and crashed.
+        Without coacd, or when it fails or runs out of its budget (a
+        :class:`~safeplan.errors.SafeplanWarning` says so), the one piece is the
+        hull, which contains the mesh: conservative for an obstacle and for the
+        held object alike, only looser.
+        """
         return self._pieces
 
     def to_spec(self) -> dict:
