@@ -16,10 +16,14 @@ from scipy.optimize import linprog
 from safeplan.cli import EXIT_INCONSISTENT, EXIT_INVALID, EXIT_OK, main
 from safeplan.pose.charts import Pose
 from safeplan.pose.synthetic import box_features
+from safeplan.tolerances import TOL
 
 DATA = Path(__file__).parent / "data" / "pose"
 BOX = DATA / "box_faces_edges.json"
 BOX_YAML = DATA / "box_faces_edges.yaml"
+#: first-order rows of BOX: 5 faces with a cone (offset, K/2 tilt walls), 1 with a box
+#: about tilt_axis (3), 2 edges with a disk and a cone (K/2 + K/2); two walls each
+BOX_ROWS = 2 * (5 * (1 + TOL.cone_sides // 2) + 3 + 2 * TOL.cone_sides)
 SINGLE = DATA / "single_face.json"
 PLANAR = DATA / "planar.json"
 EULER = DATA / "euler_near_singular.json"
@@ -82,7 +86,7 @@ def test_text_table_of_a_bounded_box(capsys):
     assert err == ""
     assert out.startswith("nominal position [mm]: ")
     assert "nominal rotation vector [deg]: " in out
-    assert "chart: local   features: 8   constraints: 52" in out
+    assert f"chart: local   features: 8   constraints: {BOX_ROWS}" in out
     rows = table_rows(out)
     assert list(rows) == LOCAL_AXES
     doc = strict_json(bounds(capsys, BOX, "--json")[1])
@@ -151,7 +155,7 @@ def test_json_document_of_a_bounded_box(capsys):
     A = np.array(doc["polytope"]["A"])
     b = np.array(doc["polytope"]["b"])
     x0 = np.array(doc["nominal"]["x"])
-    assert A.shape == (52, 6) and b.shape == (52,)
+    assert A.shape == (BOX_ROWS, 6) and b.shape == (BOX_ROWS,)
     assert np.all(A @ x0 <= b)
     for i in range(6):
         c = np.eye(6)[i]

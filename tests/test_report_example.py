@@ -14,7 +14,7 @@ def _vertex(index, u, p, eps=1e-3):
             "kind": "vertex",
             "model": {"point": list(u)},
             "point": list(p),
-            "bounds": {"position": eps},
+            "bounds": {"position": [eps, eps]},  # the report's box in x and y
         },
         index,
         space="se2",

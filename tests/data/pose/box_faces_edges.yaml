@@ -96,7 +96,13 @@ features:
   - -0.8799282456
   bounds:
     offset: 0.001
-    tilt: 0.0087266463
+    tilt:
+    - 0.0087266463
+    - 0.0087266463
+  tilt_axis:
+  - 0.79066101
+  - -0.6122541688
+  - 0.0
 - kind: face
   model:
     normal:

@@ -45,7 +45,7 @@ def _planar() -> dict:
     for u in ([0.06, 0.04], [-0.06, 0.04]):
         p = R @ np.array(u) + t + rng.uniform(-0.5, 0.5, 2) * e
         spec = {"kind": "vertex", "model": {"point": u}, "point": p.tolist()}
-        feats.append({**spec, "bounds": {"position": e}})
+        feats.append({**spec, "bounds": {"position": [e, e]}})  # a box, as drawn
     # bottom edge y = -0.04 with direction x (sensed direction exact), right edge point-only
     u, m = np.array([0.0, -0.04]), np.array([1.0, 0.0])
     p = R @ (u + 0.02 * m) + t
@@ -92,7 +92,8 @@ def main() -> None:
         "model": {"normal": [0, 0, 1], "offset": 0.025},
         "point": [0.0, 0.0, 0.225],
         "normal": [0, 0, 1],
-        "bounds": {"offset": 0.001, "tilt": 0.01},
+        "bounds": {"offset": 0.001, "tilt": [0.01, 0.01]},  # a box about x and y
+        "tilt_axis": [0, 1, 0],
     }
     _write_json("single_face.json", {"features": [single]})
 
