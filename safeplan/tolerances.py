@@ -52,6 +52,17 @@ class Tolerances:
         max_seed: largest planner seed (OMPL takes 32-bit seeds).
         max_demo_samples: most object poses in the demo's Monte Carlo re-check.
         max_features: most sensed features in one scenario.
+        diagnosis_min_set: a conflict is explained by removing at most
+            ``max(diagnosis_min_set, diagnosis_fraction * features)`` features
+            (safeplan/pose/diagnosis.py); beyond that none is named.
+        diagnosis_fraction: see ``diagnosis_min_set``.
+        diagnosis_probes: most re-runs of the pose pipeline one diagnosis may spend.
+        diagnosis_time_s: wall-clock budget of one diagnosis (checked between re-runs).
+        diagnosis_violation: elastic-fit violation (in bounds) above which a feature
+            counts as violated.
+        diagnosis_gross: elastic-fit violation (in bounds) above which features are
+            removed together, and re-inserting a removed one is not tried.
+        diagnosis_named: most features named in a diagnosis message.
         max_scene_parts: most obstacles or shapes in one scene.
         max_mesh_vertices: most vertices of one mesh.
         max_file_bytes: largest input file.
@@ -107,6 +118,13 @@ class Tolerances:
     max_seed: int = 4294967295
     max_demo_samples: int = 10_000
     max_features: int = 100_000
+    diagnosis_min_set: int = 5
+    diagnosis_fraction: float = 0.05
+    diagnosis_probes: int = 24
+    diagnosis_time_s: float = 30.0
+    diagnosis_violation: float = 1e-6
+    diagnosis_gross: float = 1.0
+    diagnosis_named: int = 5
     max_scene_parts: int = 10_000
     max_mesh_vertices: int = 1_000_000
     max_file_bytes: int = 100_000_000

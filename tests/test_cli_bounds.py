@@ -372,7 +372,7 @@ def test_inconsistent_data_exits_3(capsys):
         assert code == EXIT_INCONSISTENT
         assert out == ""
         assert err.startswith("error: inconsistent data: ")
-        assert "features [0, 1] conflict" in err
+        assert "removing feature 0 makes the rest consistent" in err  # (or 1: either face)
         assert "Traceback" not in err
 
 

@@ -138,9 +138,10 @@ def test_contradicting_faces_are_inconsistent_and_named():
         ),
     ]
     pb = compute_pose_bounds(feats)
-    with pytest.raises(InconsistentDataError, match=r"features \[0, 1\] conflict") as info:
+    # either face explains the conflict alone (safeplan/pose/diagnosis.py)
+    with pytest.raises(InconsistentDataError, match=r"removing feature [01] makes") as info:
         _ = pb.polytope
-    assert info.value.conflicting == (0, 1)
+    assert info.value.conflicting in ((0,), (1,))
 
 
 def test_noisy_faces_around_one_axis_leave_the_axial_slide_free():

@@ -60,14 +60,17 @@ class ReusableLP:
     """Maximise ``c . x`` subject to ``A x <= b`` (and optional box bounds) many times.
 
     Args:
-        A: (m, n) constraint matrix.
+        A: (m, n) constraint matrix, dense or a ``scipy.sparse`` matrix.
         b: (m,) right-hand side.
         lower: (n,) variable lower bounds (default -inf).
         upper: (n,) variable upper bounds (default +inf).
+        options: HiGHS options of every solver instance (e.g. ``simplex_strategy``,
+            ``time_limit``); the retries add theirs on top.
     """
 
-    def __init__(self, A: np.ndarray, b: np.ndarray, lower=None, upper=None) -> None:
-        A = np.asarray(A, dtype=float)
+    def __init__(self, A, b: np.ndarray, lower=None, upper=None, options=None) -> None:
+        sparse = hasattr(A, "tocsc")  # a scipy.sparse matrix: passed to HiGHS as it is
+        A = A.tocsc() if sparse else np.asarray(A, dtype=float)
         b = np.asarray(b, dtype=float)
         m, n = A.shape
         self.n = n
@@ -83,18 +86,23 @@ class ReusableLP:
         lp.row_lower_ = np.full(m, -inf)
         lp.row_upper_ = b
         # column-wise sparse storage of A
-        start, index, value = [0], [], []
-        for j in range(n):
-            nz = np.nonzero(A[:, j])[0]
-            index.extend(nz.tolist())
-            value.extend(A[nz, j].tolist())
-            start.append(len(index))
+        if sparse:
+            A.sum_duplicates()
+            start, index, value = A.indptr, A.indices, A.data.astype(float)
+        else:
+            start, index, value = [0], [], []
+            for j in range(n):
+                nz = np.nonzero(A[:, j])[0]
+                index.extend(nz.tolist())
+                value.extend(A[nz, j].tolist())
+                start.append(len(index))
         lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
         lp.a_matrix_.start_ = np.asarray(start, dtype=np.int32)
         lp.a_matrix_.index_ = np.asarray(index, dtype=np.int32)
         lp.a_matrix_.value_ = np.asarray(value, dtype=float)
         lp.sense_ = highspy.ObjSense.kMaximize
         self._lp = lp
+        self._options = dict(options or {})
         self._h = self._solver({})
         self._idx = np.arange(n, dtype=np.int32)
 
@@ -107,7 +115,7 @@ class ReusableLP:
         # pose-space numbers are ~1e-3 (m, rad): the default 1e-7 feasibility slack is too loose
         h.setOptionValue("primal_feasibility_tolerance", 1e-10)
         h.setOptionValue("dual_feasibility_tolerance", 1e-10)
-        for key, value in options.items():
+        for key, value in {**self._options, **options}.items():
             h.setOptionValue(key, value)
         h.passModel(self._lp)
         return h

@@ -11,8 +11,9 @@ from functools import cached_property
 
 import numpy as np
 
-from safeplan.errors import InconsistentDataError, InvalidInputError
+from safeplan.errors import InconsistentDataError, InvalidInputError, SolverError
 from safeplan.pose.charts import Chart, Pose, make_chart
+from safeplan.pose.diagnosis import diagnose_conflict, linear_conflict, listed
 from safeplan.pose.enclosure import RowStack, guaranteed_polytope, stack_rows
 from safeplan.pose.features import Feature, FeatureBatch, anchor_batches, group_features
 from safeplan.pose.nominal import NominalResult, estimate_nominal
@@ -39,6 +40,9 @@ class PoseBounds:
         projected: per batch, the projected poses ``(R_y, t_y)`` (Appendix IV).
         warnings: human-readable warnings (e.g. Euler singularity).
         method: ``"rigorous"`` (guaranteed enclosure, docs/theory.md) or ``"first_order"``.
+        diagnose_conflicts: when the data are inconsistent, name the features to blame
+            (:mod:`safeplan.pose.diagnosis`); False raises the bare error (the
+            diagnosis itself re-runs the pose stage this way).
     """
 
     nominal: Pose
@@ -50,6 +54,7 @@ class PoseBounds:
     projected: tuple[tuple[np.ndarray, np.ndarray], ...] = field(repr=False)
     warnings: tuple[str, ...] = ()
     method: str = "rigorous"
+    diagnose_conflicts: bool = field(default=True, repr=False)
 
     @property
     def space(self) -> str:
@@ -101,7 +106,7 @@ class PoseBounds:
         stack = stack_rows(self.batches, self.projected, chart)
         P, F = _first_order(stack, chart, free)
         if method == "first_order":
-            _check_feasible(P, lambda: self.is_consistent(self.nominal, TOL.contains))
+            _check_feasible(P, self, stack, chart_name)
             return P
         if chart_name == "euler_zyz":
             raise InvalidInputError(
@@ -111,13 +116,17 @@ class PoseBounds:
             )
         try:
             return guaranteed_polytope(self.batches, chart, self.length_scale_m, P, stack, F)
-        except InconsistentDataError as exc:
-            names = _conflicting_features(P)
-            raise InconsistentDataError(
-                f"{exc}; features {names} conflict (check their matching to the model and "
-                "their bounds)",
-                tuple(names),
-            ) from None
+        except InconsistentDataError:
+            if not self.diagnose_conflicts:
+                raise
+            if self.is_consistent(self.nominal, TOL.contains):
+                # the nominal pose lies in the trust region and fits every datum, so it
+                # satisfies every guaranteed wall: an "empty" answer is a numerical failure
+                raise SolverError(
+                    "the LP solver found no pose within the trust region although the "
+                    "nominal pose satisfies every datum: no verdict is given"
+                ) from None
+            raise diagnose_conflict(self, chart_name, method).error() from None
 
     @property
     def free_directions(self) -> np.ndarray:
@@ -207,49 +216,35 @@ def chart_directions(chart: Chart, local_dirs: np.ndarray) -> np.ndarray:
     return q.T
 
 
-def _check_feasible(P: PosePolytope, nominal_fits) -> None:
-    """Raise InconsistentDataError (naming conflicting features) if ``P`` is empty.
+def _check_feasible(P: PosePolytope, bounds: PoseBounds, stack: RowStack, chart_name: str) -> None:
+    """Raise InconsistentDataError (naming the features to blame) if ``P`` is empty.
 
-    ``nominal_fits()`` tells, only when needed, whether the nominal pose satisfies
-    every datum exactly (then the linearisation, not the data, is at fault).
+    When the nominal pose satisfies every datum exactly, the linearisation, not the
+    data, is at fault: the message says so and names the walls that do not meet.
+    Otherwise :func:`~safeplan.pose.diagnosis.diagnose_conflict` finds a short set of
+    features whose removal makes the rest consistent.
     """
     if P.contains(P.x_nominal, tol=0.0) or not P.is_empty:
         return  # the nominal pose is a witness: no LP needed
-    conflict = _conflicting_features(P)
-    if nominal_fits():
+    if not bounds.diagnose_conflicts:
+        raise InconsistentDataError(
+            "the sensed data are inconsistent: no pose satisfies all bounds (first order)"
+        )
+    if bounds.is_consistent(bounds.nominal, TOL.contains):
+        conflict = _conflicting_features(P, bounds, stack)
         raise InconsistentDataError(
             "the linearised pose constraints do not intersect although the nominal pose fits "
-            f"every datum: the errors are too large for the first-order method (features "
-            f"{conflict}); reduce the bounds or sense more features",
+            "every datum: the errors are too large for the first-order method (walls of "
+            f"features {listed(conflict)}); use the guaranteed method (--method rigorous), "
+            "reduce the bounds or sense more features",
             tuple(conflict),
         )
-    raise InconsistentDataError(
-        f"the sensed data are inconsistent: no pose satisfies all bounds; "
-        f"features {conflict} conflict (check their matching to the model and their bounds)",
-        tuple(conflict),
-    )
+    raise diagnose_conflict(bounds, chart_name, "first_order").error()
 
 
-def _conflicting_features(P: PosePolytope) -> list[int]:
-    """Features of an empty first-order polytope that conflict (deletion filter).
-
-    Every feature whose removal keeps the system infeasible is dropped; with more
-    than 200 features, or when ``P`` itself is not empty, all features are named.
-    """
-    row_feature = P.rows.feature  # build_polytope's RowTable
-    feats = sorted({int(f) for f in row_feature})
-    conflict = list(feats)
-    if len(feats) > 200 or not P.is_empty:
-        return conflict
-    for f in feats:
-        trial = [g for g in conflict if g != f]
-        if not trial:
-            continue
-        keep = np.isin(row_feature, trial)
-        sub = PosePolytope(P.A[keep], P.b[keep], P.x_nominal, P.chart)
-        if sub.is_empty:
-            conflict = trial
-    return conflict
+def _conflicting_features(P: PosePolytope, bounds: PoseBounds, stack: RowStack) -> list[int]:
+    """Features whose first-order walls an elastic fit of the empty ``P`` violates, worst first."""
+    return linear_conflict(bounds.features, stack, P.A, P.b, P.x_nominal)
 
 
 def _length_scale(features: Sequence[Feature], object_radius: float | None) -> float:
