@@ -372,9 +372,9 @@ REFUSED = [
     (
         "tilt-bound-beyond-pi",
         "scenario-json",
-        ["features", 0, "bounds", "tilt", 1],
+        ["features", 0, "bounds", "tilt"],
         "4",
-        r'feature 0, field "bounds.tilt": expected error bounds in \[1e-12, 3.14159\] rad',
+        r'feature 0, field "bounds.tilt": expected an error bound in \[1e-12, 3.14159\] rad',
     ),
     (
         "tiny-bound",
