@@ -22,6 +22,7 @@ import faulthandler
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -130,10 +131,14 @@ def assert_clean_exit(argv: list[str], code: int, out: str, err: str) -> None:
         return
     errors = [line for line in lines if line.startswith("error:")]
     assert len(lines) == len(errors) <= 1, shown
+    numbers_only = argv[:1] in (["bounds"], ["margin"])  # outputs that print no names
+    if numbers_only:
+        assert not re.search(r"\bnan\b", out, re.I), shown
     if code >= EXIT_INVALID and not (code == EXIT_OK and "--help" in argv):
         assert len(errors) == 1 and len(errors[0]) > len("error: "), shown
     if code in (EXIT_OK, EXIT_UNSAFE) and out.lstrip().startswith(("{", "[")):
-        strict_json(out)  # JSON output never holds NaN or Infinity literals
+        doc = strict_json(out)  # JSON output never holds NaN or Infinity literals
+        assert not (numbers_only and '"NaN"' in json.dumps(doc)), shown  # nor "NaN" strings
     _note(f"exit {code}")
 
 
@@ -349,6 +354,12 @@ FOUND = {
     # name: (files {name: text}, argv, xfail reason or None once fixed)
     "demo-samples-huge": ({}, ["demo", "--no-png", "--samples", "1000000000"], None),
     "no-command": ({}, [], None),
+    "argument-with-nul": ({}, ["bounds", "a\x00b"], None),
+    "task-scene-path-with-nul": (
+        {"t.yaml": f'robot: {{builtin: arm6}}\nscene: "a\\0b"\nstart: {_ZEROS}\ngoal: {_ZEROS}\n'},
+        ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        None,
+    ),
     "task-keys-of-two-types": (
         {"t.yaml": f"robot: {{builtin: arm6}}\n1: x\ny: z\nstart: {_ZEROS}\ngoal: {_ZEROS}\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],

@@ -63,6 +63,8 @@ def _read_text(path: Path) -> str:
         raise InvalidInputError("file not found", where=where) from exc
     except OSError as exc:
         raise InvalidInputError(f"cannot read file: {exc}", where=where) from exc
+    except ValueError as exc:  # a NUL character in the path (from a task or scene file)
+        raise InvalidInputError(f"cannot read file: {exc} in its name", where=where) from None
     if len(data) > limit:  # a device or a file that grew while being read
         raise InvalidInputError(f"more than {limit / _MB:.0f} MB; refused", where=where)
     try:
