@@ -185,3 +185,52 @@ def test_the_cli_prints_one_line_and_exits_3(tmp_path, capsys):
             "error: inconsistent data: the sensed data are inconsistent: removing feature 7 "
             "makes the rest consistent"
         )
+
+
+# --- LP statuses that prove nothing (issue 9 s.5, item 2) --------------------------------
+
+
+def _unknown_for_pose_lps(monkeypatch):
+    """Failure injection: every HiGHS run over 6 pose unknowns (and its retries) ends
+    without a proof; the phase-one LPs (one more column) still answer."""
+    from safeplan.adapters.highs_ import LPAnswer, ReusableLP
+
+    real = ReusableLP.maximize
+
+    def maximize(self, c):
+        if self.n == 6:
+            return LPAnswer("unknown", np.nan, np.full(self.n, np.nan))
+        return real(self, c)
+
+    monkeypatch.setattr(ReusableLP, "maximize", maximize)
+
+
+def test_the_reach_lp_answers_or_proves_emptiness_or_says_solver_failure(monkeypatch):
+    from safeplan.pose.enclosure import _reach_full
+
+    box = np.vstack([np.eye(6), -np.eye(6)])
+    none = np.zeros((0, 6))
+    args = (np.zeros(6), np.eye(6), none, 4.0, np.arange(6))
+    reach = _reach_full(box, np.full(12, 0.5), *args)
+    assert reach == pytest.approx(np.full(6, 0.5), abs=1e-9)
+    _unknown_for_pose_lps(monkeypatch)
+    empty = np.concatenate([np.full(6, -1.0), np.full(6, 0.5)])  # x_k <= -1 and x_k >= -0.5
+    assert _reach_full(box, empty, *args) is None  # phase one proves it empty
+    with pytest.raises(SolverError, match="no verdict"):
+        _reach_full(box, np.full(12, 0.5), *args)  # never "reaches the clip" from a status
+
+
+def test_an_unknown_reach_is_a_solver_failure_not_bounds_that_do_not_close(monkeypatch):
+    import safeplan.pose.enclosure as enclosure
+
+    specs, _ = _specs(13, 12)
+    pb = compute_pose_bounds(_features(specs), length_scale=L)
+
+    def no_certificates(A, b, bound, n_always=0, hints=None):
+        n = A.shape[1]
+        return np.full(2 * n, np.nan), np.full((2 * n, n), np.nan)
+
+    monkeypatch.setattr(enclosure, "_axis_maxima", no_certificates)
+    _unknown_for_pose_lps(monkeypatch)
+    with pytest.raises(SolverError, match="no verdict"):
+        _ = pb.polytope

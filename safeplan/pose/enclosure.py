@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeplan.errors import EnclosureError, InconsistentDataError, SafeplanError
+from safeplan.errors import EnclosureError, InconsistentDataError, SafeplanError, SolverError
 from safeplan.pose.charts import Chart
 from safeplan.pose.constraints import batch_rows
 from safeplan.pose.features import FeatureBatch
@@ -308,7 +308,15 @@ def _reach_full(
     clip: float,
     axes: np.ndarray,
 ) -> np.ndarray | None:
-    """:func:`_reach_in_box` on the axes ``axes`` by LPs over every row (others: nan)."""
+    """:func:`_reach_in_box` on the axes ``axes`` by LPs over every row (others: nan).
+
+    The clip rows bound every LP, so a status other than optimal (after the
+    adapter's retries) is either an empty set or no answer. Empty is believed only
+    from a positive least violation (phase one). Otherwise the set is nonempty to
+    within the phase-one tolerance: the LP over the walls relaxed by that tolerance
+    contains it, so its optimum never understates the reach; if that one fails too,
+    :class:`SolverError` (no verdict), never a reach made up from the status.
+    """
     from safeplan.adapters.highs_ import ReusableLP
 
     Ti = np.linalg.inv(T)
@@ -317,16 +325,26 @@ def _reach_full(
     Ab = np.vstack([Ab, Ti, -Ti])
     bb = np.concatenate([bb, clip + Ti @ x_nom, clip - Ti @ x_nom])
     lp = ReusableLP(Ab, bb)
+    relaxed = None
     reach = np.full(n, np.nan)
     for k in axes:
         best = 0.0
         for sign in (1.0, -1.0):
-            ans = lp.maximize(sign * Ti[k])
-            if ans.status == "infeasible" and _least_violation(Ab, bb) > 0.0:
-                return None
+            c = sign * Ti[k]
+            ans = lp.maximize(c)
             if ans.status != "optimal":
-                best = clip  # no answer: treat as reaching the clip
-                continue
+                if relaxed is None:
+                    if _least_violation(Ab, bb) > 0.0:
+                        return None  # proven: no pose of the box satisfies the walls
+                    pad = TOL.lp_feasibility * (1.0 + float(np.max(np.abs(bb))))
+                    relaxed = ReusableLP(Ab, bb + pad * np.linalg.norm(Ab, axis=1))
+                ans = relaxed.maximize(c)
+                if ans.status != "optimal":
+                    raise SolverError(
+                        "the LP solver gave no answer for the reach of the guaranteed pose "
+                        f"polytope in its trust region (status {ans.status}, after retries): "
+                        "no verdict is given"
+                    )
             best = max(best, ans.value - sign * float(Ti[k] @ x_nom))
         reach[k] = best
     return reach
