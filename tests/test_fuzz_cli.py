@@ -351,23 +351,26 @@ _FACE = (
     '"normal": [0, 0, 1], "bounds": {"offset": 0.001, "tilt": 0.01}}'
 )
 FOUND = {
-    # name: (files {name: text}, argv, xfail reason or None once fixed)
-    "demo-samples-huge": ({}, ["demo", "--no-png", "--samples", "1000000000"], None),
-    "no-command": ({}, [], None),
-    "argument-with-nul": ({}, ["bounds", "a\x00b"], None),
+    # name: (files {name: text}, argv, exit code, xfail reason or None once fixed)
+    "demo-samples-huge": ({}, ["demo", "--no-png", "--samples", "1000000000"], 2, None),
+    "no-command": ({}, [], 2, None),
+    "argument-with-nul": ({}, ["bounds", "a\x00b"], 2, None),
     "task-scene-path-with-nul": (
         {"t.yaml": f'robot: {{builtin: arm6}}\nscene: "a\\0b"\nstart: {_ZEROS}\ngoal: {_ZEROS}\n'},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        EXIT_INVALID,
         None,
     ),
     "task-keys-of-two-types": (
         {"t.yaml": f"robot: {{builtin: arm6}}\n1: x\ny: z\nstart: {_ZEROS}\ngoal: {_ZEROS}\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        EXIT_INVALID,
         "task.py: sorted() of unknown task fields of mixed types raises TypeError",
     ),
     "robot-keys-of-two-types": (
         {"t.yaml": f"robot: {{builtin: arm6, 1: x, y: z}}\nstart: {_ZEROS}\ngoal: {_ZEROS}\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        EXIT_INVALID,
         "task.py _robot: sorted() of unknown robot fields of mixed types raises TypeError",
     ),
     "grasp-keys-of-two-types": (
@@ -376,11 +379,13 @@ FOUND = {
             f"start: {_ZEROS}\ngoal: {_ZEROS}\n"
         },
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        EXIT_INVALID,
         "task.py _grasp: sorted() of unknown grasp fields of mixed types raises TypeError",
     ),
     "object-mesh-path-too-long": (
         {"s.json": f'{{"features": [{_FACE}], "object": {{"mesh": {{"path": "{_LONG}"}}}}}}'},
         ["bounds", "s.json"],
+        EXIT_INVALID,
         "shapes.py Mesh.load: Path.is_file() raises OSError ENAMETOOLONG",
     ),
     "moveit-mesh-resource-too-long": (
@@ -390,12 +395,21 @@ FOUND = {
             "s.json": f'{{"features": [{_FACE}], "object": {{"box": {{"size": [1, 1, 1]}}}}}}',
         },
         ["check", "s.json", "--scene", "scene.yaml"],
+        EXIT_INVALID,
         "scene.py _resolve_resource / Mesh.load: OSError ENAMETOOLONG",
     ),
     "robot-urdf-path-too-long": (
         {"t.yaml": f"robot: {{urdf: {_LONG}}}\nstart: [0]\ngoal: [0]\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
+        EXIT_INVALID,
         "robot_model.py from_urdf: OSError ENAMETOOLONG",
+    ),
+    "single-face-solver-failure": (
+        {"s.json": (ROOT / "tests/data/pose/single_face.json").read_text()},
+        ["bounds", "s.json"],
+        EXIT_INCONSISTENT,
+        "since c01d174 the shipped single face (3 free directions) ends in a SolverError, exit "
+        "70, not 'unbounded' exit 3 (pose/enclosure.py reach LP)",
     ),
 }
 
@@ -404,20 +418,21 @@ _FOUND_CASES = [
     pytest.param(
         files,
         argv,
+        expected,
         id=name,
         marks=[pytest.mark.xfail(strict=False, reason=reason)] if reason else [],
     )
-    for name, (files, argv, reason) in FOUND.items()
+    for name, (files, argv, expected, reason) in FOUND.items()
 ]
 
 
-@pytest.mark.parametrize(("files", "argv"), _FOUND_CASES)
-def test_what_the_fuzzer_found(tmp_path, files, argv):
+@pytest.mark.parametrize(("files", "argv", "expected"), _FOUND_CASES)
+def test_what_the_fuzzer_found(tmp_path, files, argv, expected):
     for name, text in files.items():
         (tmp_path / name).write_text(text)
     code, out, err = run_cli(argv, tmp_path)
     assert_clean_exit(argv, code, out, err)
-    assert code == EXIT_INVALID, err
+    assert code == expected, err
 
 
 @pytest.mark.xfail(

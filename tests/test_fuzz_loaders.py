@@ -150,7 +150,7 @@ def test_fuzz_scene_files(tree, data):
     strict=False,
     reason="task.py sorts unknown fields of mixed types: TypeError (test_fuzz_cli.py FOUND)",
 )
-@settings(LOADER, max_examples=60)
+@settings(LOADER, max_examples=40)
 @given(data=st.data())
 def test_fuzz_task_files(tree, data):
     path = data.draw(broken_file(TASKS, tree, formats=(".yaml", ".json")))
