@@ -151,3 +151,93 @@ def test_a_triangle_soup_that_coacd_cannot_finish_falls_back_to_the_hull():
     # the answer is cached by content: a second mesh with the same data does not rerun it
     again = Mesh(V.copy(), np.arange(30).reshape(-1, 3), source="soup")
     assert len(again.convex_pieces()) == 1
+
+
+# ------------------------------------------------- 3. large object meshes, bounded memory
+_LARGE_MESH_CHILD = """
+import resource, sys
+resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
+import numpy as np, trimesh
+from safeplan.geometry import Mesh
+from safeplan.geometry.shapes import _point_triangle_distance
+
+ico = trimesh.creation.icosphere(subdivisions=6, radius=0.05)  # 40962 vertices
+mesh = Mesh(ico.vertices, ico.faces, source="icosphere")
+assert len(mesh.hull_vertices()) == len(ico.vertices) > 40000
+rng = np.random.default_rng(50)
+# 5000 hull vertices pushed out or in along random directions: the dense version
+# wanted 5000 x 81920 floats (3 GiB) here, and 40962 x 81920 (25 GiB) for the padding
+P = mesh.vertices[rng.choice(len(mesh.vertices), 5000, replace=False)]
+P = P + rng.normal(size=P.shape) * 1e-3
+d = mesh.distance_to_points(P)
+# exact: the dense reference on a sample of the points
+eq, tri = mesh._hull.equations, mesh.vertices[mesh._hull.simplices]
+for k in rng.choice(len(P), 100, replace=False):
+    hit = P[k] @ eq[:, :3].T + eq[:, 3] > 0
+    ref = 0.0
+    if hit.any():
+        q = np.repeat(P[k : k + 1], hit.sum(), axis=0)
+        ref = _point_triangle_distance(q, tri[hit, 0], tri[hit, 1], tri[hit, 2]).min()
+    assert abs(d[k] - ref) <= 1e-15, (k, d[k], ref)
+assert (d > 0).sum() > 1000 and (d == 0).sum() > 1000
+# the padded mesh contains every vertex grown by the pad, and not much more
+pad = 0.002
+grown = mesh.grown(pad)
+U = rng.normal(size=mesh.vertices.shape)
+U /= np.linalg.norm(U, axis=1, keepdims=True)
+assert grown.distance_to_points(mesh.vertices + pad * U).max() == 0.0
+assert mesh.distance_to_points(grown.vertices[:5000]).max() <= pad * 1.1
+print("ok")
+"""
+
+
+def test_distances_and_padding_of_a_40k_vertex_mesh_stay_within_2_gib():
+    proc = _run(["-c", _LARGE_MESH_CHILD])
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]
+
+
+# ------------------------------------------------- 4. HiGHS with fd 1 closed or piped
+DEMO = Path(__file__).resolve().parents[1] / "safeplan" / "data" / "demo"
+
+_HIGHS_CHILD = """
+import os, numpy as np
+from safeplan.adapters.highs_ import ReusableLP
+square = np.vstack([np.eye(2), -np.eye(2)])
+answers = [ReusableLP(square, np.ones(4)).maximize(np.array([1.0, 2.0])) for _ in range(2)]
+try:
+    os.fstat(1)
+    state = "open"
+except OSError:
+    state = "closed"
+os.write(2, f"{[a.status for a in answers]} {[a.value for a in answers]} fd1 {state}".encode())
+"""
+
+
+def _close_fds(*fds):
+    import os
+
+    def close():
+        for fd in fds:
+            os.close(fd)
+
+    return close
+
+
+@pytest.mark.parametrize("closed", [(1,), (0, 1)], ids=["stdout", "stdin+stdout"])
+def test_highs_runs_with_fd_1_closed_and_leaves_it_closed(closed):
+    proc = _run(["-c", _HIGHS_CHILD], preexec_fn=_close_fds(*closed))
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == "['optimal', 'optimal'] [3.0, 3.0] fd1 closed"
+
+
+def test_highs_banner_never_reaches_a_piped_stdout():
+    proc = _run(["-c", _HIGHS_CHILD])
+    assert proc.returncode == 0 and proc.stdout == "", proc.stdout
+    assert proc.stderr.endswith("fd1 open")
+
+
+def test_bounds_with_stdout_closed_exits_2_with_one_line():
+    proc = _run(["bounds", str(DEMO / "contacts.json")], preexec_fn=_close_fds(1))
+    assert proc.returncode == 2
+    _one_line_error(proc)
+    assert "cannot write stdout" in proc.stderr

@@ -20,21 +20,61 @@ _banner_shown = False
 
 
 def _new_highs() -> highspy.Highs:
-    """A silent ``Highs`` instance (the first one in a process prints a banner on fd 1)."""
+    """A silent ``Highs`` instance.
+
+    The first instance in a process prints a banner on fd 1 from its constructor,
+    before any option can be set (``output_flag`` is switched off by
+    :meth:`ReusableLP._solver` right after, before any model or run). That one
+    construction runs with fd 1 on ``/dev/null``, and the C streams are flushed
+    before fd 1 is given back, so the banner never reaches the real stdout, even
+    when it is a pipe or a file. A closed fd 1 (``safeplan ... >&-``) is closed
+    again afterwards, so the caller still sees its stdout closed.
+    """
     global _banner_shown
     if _banner_shown:
         return highspy.Highs()
-    sys.stdout.flush()
-    saved = os.dup(1)
+    _flush_python_stdout()
     try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            h = highspy.Highs()
+        saved = os.dup(1)
+    except OSError:  # fd 1 is closed
+        saved = None
+    null = os.open(os.devnull, os.O_WRONLY)  # fd 1 itself when fd 1 was closed
+    try:
+        if null != 1:
+            os.dup2(null, 1)
+        h = highspy.Highs()
+        _flush_c_streams()
     finally:
-        os.dup2(saved, 1)
-        os.close(saved)
+        if saved is not None:
+            os.dup2(saved, 1)
+            os.close(saved)
+        else:
+            os.close(1)
+        if null != 1:
+            os.close(null)
     _banner_shown = True
     return h
+
+
+def _flush_python_stdout() -> None:
+    """Flush Python's stdout, if there is one (``None`` when fd 1 was closed at start)."""
+    stream = sys.stdout
+    if stream is None:
+        return
+    try:
+        stream.flush()
+    except (OSError, ValueError):
+        pass  # a broken or closed stdout is the caller's to report when it writes
+
+
+def _flush_c_streams() -> None:
+    """``fflush(NULL)``: C-level output buffered so far goes to the current fd 1."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError, TypeError):
+        pass  # no C library handle on this platform: HiGHS flushes its own lines
 
 
 #: option sets of the fresh solvers tried when a run ends without a proof

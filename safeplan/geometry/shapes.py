@@ -27,6 +27,7 @@ Sizes are validated where shapes are made (the constructors and
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -703,6 +704,77 @@ def _decompose_child() -> None:
     out.flush()
 
 
+# most point-facet pairs held in memory at once by the distance queries
+_PAIR_CHUNK = 2_000_000
+
+
+class _FacetIndex:
+    """Spatial index of a convex hull's triangles for exact point distances.
+
+    For a point ``p`` outside the hull, the distance ``d_v`` to the nearest hull
+    vertex bounds the distance to the hull, so the nearest hull point lies on a
+    triangle within ``d_v`` of ``p``, whose centroid is within ``d_v + rho`` of
+    ``p`` (``rho``: the triangle's largest centroid-to-corner distance). Triangles
+    are found with a KD-tree over centroids; the few triangles much larger than
+    the typical one are tested against every point instead, so one huge facet does
+    not widen every query. ``p`` is outside exactly when it violates the plane of
+    some triangle found (inside, it violates none; outside, it violates one
+    containing its nearest hull point), and its distance is the smallest
+    point-triangle distance over the violated ones.
+    """
+
+    def __init__(self, vertices: np.ndarray, hull) -> None:
+        from scipy.spatial import cKDTree
+
+        self.eq = hull.equations
+        self.tri = vertices[hull.simplices]
+        centroid = self.tri.mean(axis=1)
+        rho = np.max(np.linalg.norm(self.tri - centroid[:, None, :], axis=2), axis=1)
+        cut = 4.0 * float(np.median(rho))
+        small = rho <= cut
+        self.small = np.nonzero(small)[0]
+        self.large = np.nonzero(~small)[0]
+        self.rho_small = float(np.max(rho[small])) if self.small.size else 0.0
+        self.centroids = cKDTree(centroid[self.small]) if self.small.size else None
+        self.corners = cKDTree(vertices[hull.vertices])
+
+    def distances(self, P: np.ndarray) -> np.ndarray:
+        """(k,) distances of points (k, 3) to the hull (0 inside)."""
+        best = np.full(P.shape[0], np.inf)
+        if P.shape[0] == 0:
+            return np.zeros(0)
+        if self.centroids is not None:
+            reach = self.corners.query(P)[0] + self.rho_small
+            # batches of points with at most _PAIR_CHUNK candidate triangles together
+            counts = self.centroids.query_ball_point(P, reach, return_length=True)
+            cum = np.cumsum(counts)
+            start = 0
+            while start < P.shape[0]:
+                base = cum[start - 1] if start else 0
+                stop = max(start + 1, int(np.searchsorted(cum, base + _PAIR_CHUNK, "right")))
+                near = self.centroids.query_ball_point(P[start:stop], reach[start:stop])
+                ip = np.repeat(np.arange(start, stop), counts[start:stop])
+                flat = np.fromiter(itertools.chain.from_iterable(near), np.int64, ip.size)
+                self._measure(P, ip, self.small[flat], best)
+                start = stop
+        if self.large.size:
+            rows = max(1, _PAIR_CHUNK // self.large.size)
+            for i in range(0, P.shape[0], rows):
+                ip = np.repeat(np.arange(i, min(i + rows, P.shape[0])), self.large.size)
+                it = np.tile(self.large, ip.size // self.large.size)
+                self._measure(P, ip, it, best)
+        return np.where(np.isfinite(best), best, 0.0)
+
+    def _measure(self, P: np.ndarray, ip: np.ndarray, it: np.ndarray, best: np.ndarray) -> None:
+        """Lower ``best[ip]`` to the distances to triangles ``it`` whose plane is violated."""
+        viol = np.einsum("ij,ij->i", P[ip], self.eq[it, :3]) + self.eq[it, 3] > 0.0
+        ip, it = ip[viol], it[viol]
+        if ip.size:
+            tri = self.tri[it]
+            d = _point_triangle_distance(P[ip], tri[:, 0], tri[:, 1], tri[:, 2])
+            np.minimum.at(best, ip, d)
+
+
 def _reindex(hull) -> np.ndarray:
     """Hull triangles indexing the hull's vertex list (``points[hull.vertices]``)."""
     remap = np.full(hull.points.shape[0], -1, dtype=np.int64)
@@ -836,25 +908,20 @@ class Mesh(Shape):
     def _hull_equations(self) -> np.ndarray:
         return self._hull.equations
 
+    @cached_property
+    def _facet_index(self) -> _FacetIndex:
+        return _FacetIndex(self.vertices, self._hull)
+
     def distance_to_points(self, points: ArrayLike) -> np.ndarray:
         """Exact distance to the mesh's convex hull (0 inside).
 
         The nearest hull point of an outside point lies on a facet whose plane the
-        point violates, so only those triangles are measured.
+        point violates, within the distance to the nearest hull vertex: only the
+        triangles that near are measured (memory and time grow with the points
+        times the triangles nearby, not times all triangles; see :class:`_FacetIndex`).
         """
         P = np.asarray(points, dtype=float).reshape(-1, 3)
-        eq = self._hull_equations
-        viol = P @ eq[:, :3].T + eq[:, 3]
-        out = np.zeros(P.shape[0])
-        ip, it = np.nonzero(viol > 0.0)
-        if ip.size:
-            tri = self.vertices[self._hull.simplices[it]]
-            d = _point_triangle_distance(P[ip], tri[:, 0], tri[:, 1], tri[:, 2])
-            best = np.full(P.shape[0], np.inf)
-            np.minimum.at(best, ip, d)
-            hit = np.isfinite(best)
-            out[hit] = best[hit]
-        return out
+        return self._facet_index.distances(P)
 
     def grown(self, pad_m: float) -> Mesh:
         """Convex mesh containing the hull grown by ``pad_m``."""
