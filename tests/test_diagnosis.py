@@ -205,7 +205,7 @@ def _unknown_for_pose_lps(monkeypatch):
     monkeypatch.setattr(ReusableLP, "maximize", maximize)
 
 
-def test_the_reach_lp_answers_or_proves_emptiness_or_says_solver_failure(monkeypatch):
+def test_the_reach_lp_answers_or_proves_emptiness_or_says_it_does_not_know(monkeypatch):
     from safeplan.pose.enclosure import _reach_full
 
     box = np.vstack([np.eye(6), -np.eye(6)])
@@ -216,8 +216,8 @@ def test_the_reach_lp_answers_or_proves_emptiness_or_says_solver_failure(monkeyp
     _unknown_for_pose_lps(monkeypatch)
     empty = np.concatenate([np.full(6, -1.0), np.full(6, 0.5)])  # x_k <= -1 and x_k >= -0.5
     assert _reach_full(box, empty, *args) is None  # phase one proves it empty
-    with pytest.raises(SolverError, match="no verdict"):
-        _reach_full(box, np.full(12, 0.5), *args)  # never "reaches the clip" from a status
+    # no answer is inf (the box is not accepted), never a number made up from a status
+    assert np.all(np.isinf(_reach_full(box, np.full(12, 0.5), *args)))
 
 
 def test_an_unknown_reach_is_a_solver_failure_not_bounds_that_do_not_close(monkeypatch):

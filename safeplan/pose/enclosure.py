@@ -311,11 +311,10 @@ def _reach_full(
     """:func:`_reach_in_box` on the axes ``axes`` by LPs over every row (others: nan).
 
     The clip rows bound every LP, so a status other than optimal (after the
-    adapter's retries) is either an empty set or no answer. Empty is believed only
-    from a positive least violation (phase one). Otherwise the set is nonempty to
-    within the phase-one tolerance: the LP over the walls relaxed by that tolerance
-    contains it, so its optimum never understates the reach; if that one fails too,
-    :class:`SolverError` (no verdict), never a reach made up from the status.
+    adapter's retries) means an empty set or no answer. Empty is believed only from
+    a positive least violation (phase one); no answer is ``inf``, which keeps the box
+    from being accepted (never a reach made up from a status), and which the caller
+    reports as a solver failure if the search then does not close.
     """
     from safeplan.adapters.highs_ import ReusableLP
 
@@ -325,26 +324,19 @@ def _reach_full(
     Ab = np.vstack([Ab, Ti, -Ti])
     bb = np.concatenate([bb, clip + Ti @ x_nom, clip - Ti @ x_nom])
     lp = ReusableLP(Ab, bb)
-    relaxed = None
+    empty = None
     reach = np.full(n, np.nan)
     for k in axes:
         best = 0.0
         for sign in (1.0, -1.0):
-            c = sign * Ti[k]
-            ans = lp.maximize(c)
+            ans = lp.maximize(sign * Ti[k])
             if ans.status != "optimal":
-                if relaxed is None:
-                    if _least_violation(Ab, bb) > 0.0:
-                        return None  # proven: no pose of the box satisfies the walls
-                    pad = TOL.lp_feasibility * (1.0 + float(np.max(np.abs(bb))))
-                    relaxed = ReusableLP(Ab, bb + pad * np.linalg.norm(Ab, axis=1))
-                ans = relaxed.maximize(c)
-                if ans.status != "optimal":
-                    raise SolverError(
-                        "the LP solver gave no answer for the reach of the guaranteed pose "
-                        f"polytope in its trust region (status {ans.status}, after retries): "
-                        "no verdict is given"
-                    )
+                if empty is None:
+                    empty = _least_violation(Ab, bb) > 0.0
+                if empty:
+                    return None  # proven: no pose of the box satisfies the walls
+                best = np.inf  # no answer (seen on slices of near-singular boxes)
+                continue
             best = max(best, ans.value - sign * float(Ti[k] @ x_nom))
         reach[k] = best
     return reach
@@ -789,12 +781,18 @@ def _search(
     F: np.ndarray,
     T: np.ndarray,
     hints: list,
-) -> tuple[_Try | None, _Try | None]:
-    """The trust-region search from box ``T``: (the accepted try or None, the last try)."""
+) -> tuple[_Try | None, _Try | None, bool]:
+    """The trust-region search from box ``T``.
+
+    Returns:
+        The accepted try (or None), the last try, and whether some reach had no LP
+        answer (``inf``: that box was not accepted, but nothing was proven either).
+    """
     x_nom = chart.x_nominal
     space = "se2" if chart.name == "se2" else "se3"
     best: _Try | None = None
     last: _Try | None = None
+    unknown = False
     # Fixed-point search: B <- (1 + fit) bbox(P(B)). Larger boxes only loosen the
     # walls, so from a box hugging the first-order polytope the sequence climbs to
     # the smallest box that holds its own widened polytope, then shrinks onto it.
@@ -817,6 +815,7 @@ def _search(
             hints,
         )
         last = _Try(T, W, reach, G, b_nom, kept)
+        unknown = unknown or (reach is not None and bool(np.any(np.isinf(reach))))
         if reach is None:
             # no consistent pose in B; a larger box would only loosen the walls
             break
@@ -833,7 +832,7 @@ def _search(
             # past the clip the reach is unknown: grow those axes by the clip
             scale = np.where(reach >= TOL.enclosure_clip, TOL.enclosure_clip, scale)
         T = T * scale[None, :]
-    return best, last
+    return best, last, unknown
 
 
 def guaranteed_polytope(
@@ -859,6 +858,7 @@ def guaranteed_polytope(
         EnclosureError: the trust-region iteration does not close (errors too large
             for the geometry); names the feature whose remainder grows fastest.
         InconsistentDataError: no pose in the trust region satisfies every datum.
+        SolverError: the search did not close and some LP on the way gave no answer.
     """
     A = first_order.A
     x_nom = chart.x_nominal
@@ -882,18 +882,26 @@ def guaranteed_polytope(
             T_s = _initial_box(first_order, batches, chart, length_scale, F, side, hints_s, slab)
             smaller = abs(np.linalg.det(T_s)) < abs(np.linalg.det(T_c))
             bases.insert(0 if smaller else 1, (T_s, hints_s))
+    no_answer = False
     for k, basis in enumerate(bases):
         if isinstance(basis, tuple):
             T, hints = basis
         else:
             hints = []  # active sets of the last LPs: the next ones start from them
             T = _initial_box(first_order, batches, chart, length_scale, F, side, hints, basis)
-        best, last = _search(stack, batches, chart, A, b0, F, T, hints)
+        best, last, unknown = _search(stack, batches, chart, A, b0, F, T, hints)
         if best is not None:
             break
         if last is not None and last.reach is None:
             raise _inconsistent(last.T, chart)
+        no_answer = no_answer or unknown
         if k + 1 == len(bases):
+            if no_answer:  # the search may have failed for want of an LP answer
+                raise SolverError(
+                    "the LP solver gave no answer for the reach of the guaranteed pose "
+                    "polytope in its trust region (after retries), and the trust-region "
+                    "search did not close: no verdict is given"
+                )
             raise _not_closing(stack, batches, chart, last.T if last is not None else T)
     assert best is not None
     return PosePolytope(
