@@ -177,3 +177,23 @@ def test_bad_transform():
     T[0, 3] = np.nan
     with pytest.raises(InvalidInputError, match="finite"):
         check_clearance(model, T, scene)
+
+
+def test_reported_distance_never_exceeds_the_truth():
+    # FCL's GJK answered 702.01 m for this pair (true: 699.96 m, the hull's pole vertex
+    # straight below the box); the exact support gap caps it
+    import trimesh
+
+    from safeplan.geometry import Mesh
+
+    rng = np.random.default_rng(32)
+    model = MarginModel.build(random_polytope(rng, scale=0.5), Box((0.12, 0.08, 0.05)))
+    ball = Mesh.from_points(trimesh.creation.icosphere(subdivisions=4, radius=500.0).vertices)
+    assert ball.vertices[:, 1].max() == pytest.approx(500.0)
+    for y, exact in ((-1200.0, 699.96), (-501.0, 0.96)):
+        T = np.eye(4)
+        T[:3, 3] = [0.0, y, 0.0]
+        rep = check_clearance(model, np.eye(4), Scene((Obstacle("ball", ((ball, T),)),)))
+        (o,) = rep.obstacles
+        assert o.status == "safe"
+        assert exact - 1e-6 <= o.distance_m <= exact + 1e-9

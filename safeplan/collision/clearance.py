@@ -44,14 +44,16 @@ class ObstacleClearance:
         status: ``"safe"``, ``"unsafe"`` (clearance not proven) or ``"colliding"``
             (the nominal object touches the obstacle).
         decided_by: ``"directional"``, ``"swept"`` or ``"nominal"`` (colliding).
-        distance_m: signed distance between the nominal object and the obstacle (FCL).
+        distance_m: signed distance between the nominal object and the obstacle: FCL's,
+            capped by the widest exact support gap found (never more than the truth).
         point_object: (3,) witness point on the object, world frame (None if colliding).
         point_obstacle: (3,) witness point on the obstacle, world frame (None if colliding).
         normal: (3,) unit separating direction from object to obstacle, world frame.
         gap_m: separation along ``normal`` from exact support functions.
         margin_m: the object's margin along ``normal``.
         slack_m: ``gap_m - margin_m`` (positive: the directional test passes).
-        swept_distance_m: signed distance of the swept hull (None if not checked).
+        swept_distance_m: signed distance of the swept hull, capped the same way (None
+            if not checked).
     """
 
     name: str
@@ -240,6 +242,12 @@ def check_clearance(
             swept_cache.append(swept_hull(model))
         return swept_cache[0]
 
+    def gap_of_part(s: Shape, T: np.ndarray):
+        def gap(N: np.ndarray) -> np.ndarray:
+            return -_support_world(s, T, -N) - _support_world(shape, T_obj, N)
+
+        return gap
+
     def slack_of(s: Shape, T: np.ndarray):
         def score(N: np.ndarray) -> np.ndarray:
             gap = -_support_world(s, T, -N) - _support_world(shape, T_obj, N)
@@ -261,6 +269,11 @@ def check_clearance(
             gap = float(
                 -_support_world(s, T, -n[None])[0] - _support_world(shape, T_obj, n[None])[0]
             )
+            # the gap along any direction is at most the signed distance: the widest gap
+            # caps FCL's answer, which GJK can overestimate (by 2 m at 700 m between a
+            # box and a 2562-vertex hull, 1.8 mm at 0.96 m)
+            _, widest = _best_direction(gap_of_part(s, T), _candidates(n_fcl, T_obj, T))
+            dist = min(float(res.distance_m), widest)
             if gap <= 0.0 and (
                 shape.is_convex
                 or any(
@@ -270,7 +283,7 @@ def check_clearance(
             ):
                 colliding = True
                 failed.append((s, T, geom))
-                entry = ObstacleClearance(obstacle.name, "colliding", "nominal", res.distance_m)
+                entry = ObstacleClearance(obstacle.name, "colliding", "nominal", dist)
             else:
                 if slack <= 0.0:
                     failed.append((s, T, geom))
@@ -278,7 +291,7 @@ def check_clearance(
                     obstacle.name,
                     "safe" if slack > 0.0 else "unsafe",
                     "directional",
-                    res.distance_m,
+                    dist,
                     res.point_a,
                     res.point_b,
                     n,
@@ -303,12 +316,12 @@ def check_clearance(
                 res, n_fcl = _separation(
                     fcl_, fcl_.collision_object(piece.fcl_geometry(), T_obj), geom
                 )
-                sw_min = min(sw_min, res.distance_m)
 
                 def gap_of(N, s=s, T=T, piece_pts=piece_pts):
                     return -_support_world(s, T, -N) - _points_support_world(piece_pts, T_obj, N)
 
                 _, gap = _best_direction(gap_of, _candidates(n_fcl, T_obj, T))
+                sw_min = min(sw_min, float(res.distance_m), gap)
                 if gap <= 0.0:
                     proven = False
         results.append(
