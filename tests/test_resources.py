@@ -241,3 +241,21 @@ def test_bounds_with_stdout_closed_exits_2_with_one_line():
     assert proc.returncode == 2
     _one_line_error(proc)
     assert "cannot write stdout" in proc.stderr
+
+
+def test_plan_with_a_huge_sphere_obstacle_ends_with_its_status(tmp_path):
+    # planning replaces the sphere by a polytope; the re-check of the path uses the
+    # sphere itself: neither may hang, and a start inside the sphere is reported
+    _corner_scenario(tmp_path / "corners.json")
+    scene = {"frame": "world", "obstacles": [{"name": "ball", "sphere": {"radius": 1000.0}}]}
+    scene["obstacles"][0]["position"] = [0.5, 0.0, 0.5]
+    (tmp_path / "scene.json").write_text(json.dumps(scene))
+    task = (DEMO / "task.yaml").read_text()
+    task = task.replace("scene: scene.yaml", "scene: scene.json")
+    task = task.replace("sensing: contacts.json", "sensing: corners.json")
+    assert "scene: scene.json" in task and "sensing: corners.json" in task
+    (tmp_path / "task.yaml").write_text(task)
+    proc = _run(["plan", str(tmp_path / "task.yaml"), "--time-limit", "5"])
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert 'in collision: "' in proc.stdout and '"ball"' in proc.stdout, proc.stdout
