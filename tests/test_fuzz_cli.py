@@ -407,9 +407,8 @@ FOUND = {
     "single-face-solver-failure": (
         {"s.json": (ROOT / "tests/data/pose/single_face.json").read_text()},
         ["bounds", "s.json"],
-        EXIT_INCONSISTENT,
-        "since c01d174 the shipped single face (3 free directions) ends in a SolverError, exit "
-        "70, not 'unbounded' exit 3 (pose/enclosure.py reach LP)",
+        EXIT_INCONSISTENT,  # unbounded; between c01d174 and 0a0e2ed a SolverError (70)
+        None,
     ),
 }
 

@@ -146,10 +146,6 @@ def test_fuzz_scene_files(tree, data):
                 assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-6)
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="task.py sorts unknown fields of mixed types: TypeError (test_fuzz_cli.py FOUND)",
-)
 @settings(LOADER, max_examples=40)
 @given(data=st.data())
 def test_fuzz_task_files(tree, data):
