@@ -365,13 +365,13 @@ FOUND = {
         {"t.yaml": f"robot: {{builtin: arm6}}\n1: x\ny: z\nstart: {_ZEROS}\ngoal: {_ZEROS}\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
         EXIT_INVALID,
-        "task.py: sorted() of unknown task fields of mixed types raises TypeError",
+        None,
     ),
     "robot-keys-of-two-types": (
         {"t.yaml": f"robot: {{builtin: arm6, 1: x, y: z}}\nstart: {_ZEROS}\ngoal: {_ZEROS}\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
         EXIT_INVALID,
-        "task.py _robot: sorted() of unknown robot fields of mixed types raises TypeError",
+        None,
     ),
     "grasp-keys-of-two-types": (
         {
@@ -380,13 +380,13 @@ FOUND = {
         },
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
         EXIT_INVALID,
-        "task.py _grasp: sorted() of unknown grasp fields of mixed types raises TypeError",
+        None,
     ),
     "object-mesh-path-too-long": (
         {"s.json": f'{{"features": [{_FACE}], "object": {{"mesh": {{"path": "{_LONG}"}}}}}}'},
         ["bounds", "s.json"],
         EXIT_INVALID,
-        "shapes.py Mesh.load: Path.is_file() raises OSError ENAMETOOLONG",
+        None,
     ),
     "moveit-mesh-resource-too-long": (
         {
@@ -396,13 +396,13 @@ FOUND = {
         },
         ["check", "s.json", "--scene", "scene.yaml"],
         EXIT_INVALID,
-        "scene.py _resolve_resource / Mesh.load: OSError ENAMETOOLONG",
+        None,
     ),
     "robot-urdf-path-too-long": (
         {"t.yaml": f"robot: {{urdf: {_LONG}}}\nstart: [0]\ngoal: [0]\n"},
         ["plan", "t.yaml", "--time-limit", PLAN_TIME_S],
         EXIT_INVALID,
-        "robot_model.py from_urdf: OSError ENAMETOOLONG",
+        None,
     ),
     "single-face-solver-failure": (
         {"s.json": (ROOT / "tests/data/pose/single_face.json").read_text()},
@@ -434,16 +434,24 @@ def test_what_the_fuzzer_found(tmp_path, files, argv, expected):
     assert code == expected, err
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="urdfdom prints its parse error on descriptor 2 (3 lines) before safeplan's own "
-    "line (safeplan/planning/robot_model.py / adapters/pinocchio_.py)",
+@pytest.mark.parametrize(
+    ("urdf", "said"),
+    [
+        ("obstacles: []\n", "is not XML"),
+        ("<mesh/>", "root element <mesh>"),
+        (
+            '<robot name="r"><link/><joint name="j" type="revolute"><parent link="a"/>'
+            '<child link="b"/></joint></robot>',
+            "urdfdom: No name given for the link",
+        ),
+    ],
 )
-def test_a_urdf_that_is_not_xml_gives_one_line(tmp_path):
-    (tmp_path / "robot.urdf").write_text("obstacles: []\n")
+def test_a_urdf_that_is_not_xml_gives_one_line(tmp_path, urdf, said):
+    (tmp_path / "robot.urdf").write_text(urdf)
     (tmp_path / "t.yaml").write_text("robot: {urdf: robot.urdf}\nstart: [0]\ngoal: [0]\n")
     proc = subprocess.run(
         [*_console(), "plan", "t.yaml"], capture_output=True, text=True, timeout=120, cwd=tmp_path
     )
     assert proc.returncode == EXIT_INVALID
     assert proc.stderr.count("\n") == 1, proc.stderr
+    assert said in proc.stderr

@@ -164,25 +164,52 @@ def test_mesh_file_vertex_count_at_a_small_limit(tmp_path, monkeypatch):
         shapes.shape_from_spec(spec, where="object")
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="Mesh.load hands the whole file to trimesh before counting vertices: a 17 MB "
-    "STL just over the limit costs ~2.5 s and ~200 MB (safeplan/geometry/shapes.py)",
-)
-def test_mesh_file_vertex_count_is_refused_before_loading(tmp_path):
+def test_mesh_file_vertex_count_is_refused_before_loading(tmp_path, monkeypatch):
+    """A file's own header or lines say how big it is: refused before trimesh parses it."""
+    import safeplan.geometry.shapes as shapes
     from safeplan.geometry import shape_from_spec
 
-    n = TOL.max_mesh_vertices // 3 + 1  # distinct corners: 3 n > max_mesh_vertices
-    tri = np.random.default_rng(0).uniform(-0.5, 0.5, (n, 3, 3)).astype(np.float32)
+    # at the real limit a binary STL with more than 2 * max_mesh_vertices triangles is
+    # over max_file_bytes already: the header check is tried at a lowered limit
+    small = replace(TOL, max_mesh_vertices=1000)
+    monkeypatch.setattr(shapes, "TOL", small)
+    n = 2 * small.max_mesh_vertices + 1
     f = tmp_path / "big.stl"
-    f.write_bytes(_binary_stl(tri))
-    size = f.stat().st_size
-    spec = {"mesh": {"path": str(f)}}
+    with f.open("wb") as fh:
+        fh.write(b"limits".ljust(80) + np.uint32(n).tobytes())
+        fh.truncate(84 + 50 * n)  # a valid binary STL size, all zeros
     _refused(
-        lambda _: shape_from_spec(spec, where="object"),
+        lambda _: shape_from_spec({"mesh": {"path": str(f)}}, where="object"),
         f,
-        rf"vertices in mesh file .*; at most {TOL.max_mesh_vertices}",
-        2 * size,
+        rf"declares {n} triangles; at most {2 * small.max_mesh_vertices} are accepted",
+        1 * MB,
+    )
+    ascii_stl = tmp_path / "big_ascii.stl"
+    ascii_stl.write_bytes(b"solid x\n" + b"vertex 0 0 0\n" * (3 * n) + b"endsolid x\n")
+    _refused(
+        lambda _: shape_from_spec({"mesh": {"path": str(ascii_stl)}}, where="object"),
+        ascii_stl,
+        rf"declares {n} triangles",
+        1 * MB,
+    )
+    monkeypatch.setattr(shapes, "TOL", TOL)
+    obj = tmp_path / "big.obj"
+    obj.write_bytes(b"v 0 0 0\n" * (TOL.max_mesh_vertices + 1))
+    _refused(
+        lambda _: shape_from_spec({"mesh": {"path": str(obj)}}, where="object"),
+        obj,
+        rf"declares {TOL.max_mesh_vertices + 1} vertices; at most {TOL.max_mesh_vertices}",
+        2 * MB,
+    )
+    ply = tmp_path / "big.ply"
+    ply.write_bytes(
+        b"ply\nformat ascii 1.0\nelement vertex 99000000\nproperty float x\nend_header\n"
+    )
+    _refused(
+        lambda _: shape_from_spec({"mesh": {"path": str(ply)}}, where="object"),
+        ply,
+        r"declares 99000000 vertices",
+        1 * MB,
     )
 
 

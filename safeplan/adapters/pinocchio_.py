@@ -14,7 +14,11 @@ configuration entry of joint ``i`` is ``q[i - 1]``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import contextlib
+import os
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -185,27 +189,93 @@ def load_urdf(
             unsupported joint types or geometries.
     """
     urdf_path = Path(urdf_path)
-    if not urdf_path.is_file():
+    if not _is_file(urdf_path):
         raise PlanningError(f"robot URDF not found: {urdf_path}")
+    _check_xml(urdf_path, "robot", "URDF")
     dirs = [str(urdf_path.resolve().parent), *(str(Path(d)) for d in package_dirs)]
-    try:
-        model, geom_model = pin.buildModelsFromUrdf(
-            str(urdf_path), package_dirs=dirs, geometry_types=pin.GeometryType.COLLISION
+    with _stderr_captured() as said:
+        try:
+            model, geom_model = pin.buildModelsFromUrdf(
+                str(urdf_path), package_dirs=dirs, geometry_types=pin.GeometryType.COLLISION
+            )
+            failure = None
+        except (RuntimeError, ValueError, OSError) as exc:
+            failure = exc
+    if failure is not None:
+        # urdfdom's own account (on descriptor 2) names the element; one line with ours
+        detail = "; ".join(
+            line.strip().removeprefix("Error:").strip()
+            for line in said[0].splitlines()
+            if line.strip().startswith("Error:")
         )
-    except (RuntimeError, ValueError, OSError) as exc:
-        raise PlanningError(f"cannot load robot URDF {urdf_path}: {exc}") from exc
+        raise PlanningError(
+            f"cannot load robot URDF {urdf_path}: {failure}"
+            + (f" (urdfdom: {detail})" if detail else "")
+        ) from failure
     if locked_joints:
         model, geom_model = _lock(model, geom_model, locked_joints, urdf_path)
     geom_model.addAllCollisionPairs()
     if srdf_path is not None:
         srdf_path = Path(srdf_path)
-        if not srdf_path.is_file():
+        if not _is_file(srdf_path):
             raise PlanningError(f"robot SRDF not found: {srdf_path}")
+        _check_xml(srdf_path, "robot", "SRDF")
         try:
             pin.removeCollisionPairs(model, geom_model, str(srdf_path))
         except (RuntimeError, ValueError, OSError) as exc:
             raise PlanningError(f"cannot read robot SRDF {srdf_path}: {exc}") from exc
     return Kinematics(model, geom_model)
+
+
+@contextlib.contextmanager
+def _stderr_captured() -> Iterator[list[str]]:
+    """Collect what native code writes on descriptor 2 (urdfdom's parse errors).
+
+    Yields a one-item list that holds the text once the block ends; descriptor 2 is
+    restored even when the block raises.
+    """
+    said = [""]
+    try:
+        saved = os.dup(2)
+    except OSError:  # no descriptor 2 at all: nothing to capture
+        yield said
+        return
+    with tempfile.TemporaryFile() as tmp:
+        try:
+            sys.stderr.flush()
+        except (AttributeError, OSError, ValueError):
+            pass
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield said
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            said[0] = tmp.read(1 << 16).decode("utf-8", "replace")
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # a name too long for the file system, a NUL
+        return False
+
+
+def _check_xml(path: Path, root: str, what: str) -> None:
+    """Refuse a file that is not XML with a ``<root>`` element before urdfdom sees it.
+
+    urdfdom prints its own parse errors on the process's standard error; a file that
+    is not even XML is answered here, in one line.
+    """
+    import xml.etree.ElementTree as ET
+
+    try:
+        tag = ET.parse(path).getroot().tag
+    except (ET.ParseError, OSError, UnicodeDecodeError) as exc:
+        raise PlanningError(f"robot {what} {path} is not XML: {exc}") from None
+    if tag != root:
+        raise PlanningError(f"robot {what} {path} has root element <{tag}>, expected <{root}>")
 
 
 def _lock(model, geom_model, locked: Mapping[str, float], where: Path):

@@ -61,6 +61,7 @@ from safeplan.geometry.shapes import (
     shape_from_spec,
     validate_mesh_vertices,
 )
+from safeplan.io.files import is_file
 from safeplan.io.values import (
     COORDINATE,
     JOINT_VALUE,
@@ -427,7 +428,7 @@ def _resolve_resource(uri: str, base_dir: Path, package_dirs: Sequence[Path], wh
         base = base_dir.resolve()
         candidates += [a / rel for a in (base, *base.parents) if a.name == pkg]
         for c in candidates:
-            if c.is_file():
+            if is_file(c):
                 return c
         raise InvalidInputError(
             f'cannot resolve mesh "{uri}": no package folder "{pkg}" found (pass its parent '

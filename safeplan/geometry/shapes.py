@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -39,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, MissingExtraError
+from safeplan.io.files import is_file
 from safeplan.io.values import (
     SCALE,
     SIZE,
@@ -149,6 +151,51 @@ def validate_mesh_vertices(vertices: np.ndarray, where: str, what: str = "the me
             f"{what} spans {extent:g} m; at most {TOL.max_size_m:g} m is accepted",
             where=where,
         )
+
+
+def _declared_elements(file: Path) -> tuple[int, str, int] | None:
+    """What a mesh file says it holds, read before the file is parsed.
+
+    ``(count, what, limit)`` for binary STL (its triangle count, from the header), ASCII
+    STL (``vertex`` lines / 3), OBJ (``v`` lines) and PLY / OFF (their header counts);
+    None for other formats (trimesh counts them, the vertex limit applies after).
+    A closed triangle mesh has about two triangles per vertex, hence the triangle limit.
+    """
+    import mmap
+
+    tri_limit, v_limit = 2 * TOL.max_mesh_vertices, TOL.max_mesh_vertices
+    size = file.stat().st_size
+    if size == 0:
+        return None
+    with file.open("rb") as fh, mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as m:
+        head = m[:512]
+        suffix = file.suffix.lower()
+        if suffix == ".stl" and size >= 84:
+            n = int.from_bytes(m[80:84], "little")
+            if size == 84 + 50 * n:
+                return n, "triangles", tri_limit
+            if head.lstrip().lower().startswith(b"solid"):
+                return _count(m, b"vertex") // 3, "triangles", tri_limit
+            return None
+        if suffix == ".obj":
+            return _count(m, b"\nv ") + int(head.startswith(b"v ")), "vertices", v_limit
+        if suffix == ".ply" and head.startswith(b"ply"):
+            match = re.search(rb"element\s+vertex\s+(\d+)", head)
+            return (int(match.group(1)), "vertices", v_limit) if match else None
+        if suffix == ".off":
+            fields = head.split()
+            if len(fields) >= 2 and fields[0].upper() == b"OFF" and fields[1].isdigit():
+                return int(fields[1]), "vertices", v_limit
+    return None
+
+
+def _count(m, token: bytes) -> int:
+    """Occurrences of ``token`` in a memory-mapped file, without reading it into memory."""
+    n, at = 0, m.find(token)
+    while at >= 0:
+        n += 1
+        at = m.find(token, at + len(token))
+    return n
 
 
 def _hull_volume_ok(points: np.ndarray) -> bool:
@@ -846,7 +893,7 @@ class Mesh(Shape):
         file = Path(path)
         if not file.is_absolute() and base_dir is not None:
             file = Path(base_dir) / file
-        if not file.is_file():
+        if not is_file(file):
             raise InvalidInputError(f'mesh file "{path}" not found (looked at {file})', where=where)
         s = read_vector(scale, 3, at_field(where, "scale"), SCALE, scalar=True)
         size = file.stat().st_size
@@ -856,6 +903,16 @@ class Mesh(Shape):
                 f"{TOL.max_file_bytes / 1e6:.0f} MB are refused",
                 where=where,
             )
+        declared = _declared_elements(file)
+        if declared is not None:
+            count, what, limit = declared
+            if count > limit:
+                raise InvalidInputError(
+                    f'mesh file "{path}" declares {count} {what}; at most {limit} are '
+                    f"accepted ({TOL.max_mesh_vertices} vertices, about twice as many "
+                    "triangles; TOL.max_mesh_vertices)",
+                    where=where,
+                )
         try:
             import trimesh
         except ImportError as exc:  # pragma: no cover - trimesh is a core dependency

@@ -23,7 +23,7 @@ from safeplan.errors import InvalidInputError
 from safeplan.io.values import short_repr
 from safeplan.tolerances import TOL
 
-__all__ = ["read_document"]
+__all__ = ["is_file", "read_document"]
 
 _MB = 10**6  # messages give sizes in decimal megabytes
 #: a JSON string (possibly a key, then its colon) or a bracket, for locating duplicates
@@ -208,3 +208,15 @@ def _parse_yaml(text: str, where: str) -> object:
         raise InvalidInputError(f"malformed YAML{at}: {what}", where=where) from exc
     except ValueError as exc:  # e.g. an integer literal of more than 4300 digits
         raise InvalidInputError(f"malformed YAML: {exc}", where=where) from exc
+
+
+def is_file(path: str | Path) -> bool:
+    """``Path(path).is_file()``, False (not an OSError) for names the system refuses.
+
+    Python 3.11 raises for a name longer than the file system allows (ENAMETOOLONG)
+    instead of answering False; a NUL character raises ValueError.
+    """
+    try:
+        return Path(path).is_file()
+    except (OSError, ValueError):
+        return False

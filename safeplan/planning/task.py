@@ -203,7 +203,7 @@ def _robot(spec, base: Path):
         raise InvalidInputError(
             "expected {builtin: NAME} or {urdf: ..., srdf: ...}", where='field "robot"'
         )
-    unknown = sorted(set(spec) - {"builtin", "urdf", "srdf", "package_dirs"})
+    unknown = sorted(set(spec) - {"builtin", "urdf", "srdf", "package_dirs"}, key=repr)
     if unknown:
         raise InvalidInputError(
             f"unknown field(s) {unknown}; accepted: builtin, urdf, srdf, package_dirs",
@@ -531,7 +531,7 @@ def _grasp(spec, base: Path, robot=None) -> Grasp:
         raise InvalidInputError(
             "expected a mapping with link, object, sensing", where='field "grasp"'
         )
-    unknown = sorted(set(spec) - set(_GRASP_FIELDS))
+    unknown = sorted(set(spec) - set(_GRASP_FIELDS), key=repr)
     if unknown:
         raise InvalidInputError(
             f"unknown field(s) {unknown}; accepted: {list(_GRASP_FIELDS)}", where='field "grasp"'
@@ -589,7 +589,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     base = Path(base_dir)
     if not isinstance(doc, Mapping):
         raise InvalidInputError("a task file must be a mapping", where=source or "task")
-    unknown = sorted(set(doc) - set(_TASK_FIELDS))
+    unknown = sorted(set(doc) - set(_TASK_FIELDS), key=repr)
     if unknown:
         raise InvalidInputError(
             f"unknown field(s) {unknown}; accepted: {list(_TASK_FIELDS)}", where="task"
