@@ -192,3 +192,11 @@ def test_check_says_which_frame_it_assumed(tmp_path, capsys):
     main(["check", str(unnamed), "--scene", str(DATA / "scene_safe.json")])
     out = capsys.readouterr().out
     assert 'the scenario names no frame: its data are taken in scene frame "world"' in out
+
+
+def test_check_table_cells_keep_a_space_for_large_values():
+    from safeplan.cli.check_cmd import _mm
+
+    for v in (0.0012, 200.0, -1234.5, -1e10, 1e300, float("inf"), None):
+        cell = _mm(v)
+        assert len(cell) == 10 and cell[0] == " ", cell

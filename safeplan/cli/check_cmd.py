@@ -71,7 +71,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _mm(v) -> str:
-    return "         -" if v is None else f"{1e3 * v:10.3f}"
+    """A 10-character millimetre cell; large values keep a space before them."""
+    if v is None:
+        return f"{'-':>10}"
+    for fmt in (".3f", ".4g", ".3g", ".2g", ".1g"):
+        text = format(1e3 * v, fmt)
+        if len(text) <= 9:
+            break
+    return f"{text:>10}"
 
 
 def print_obstacle_table(report) -> None:
