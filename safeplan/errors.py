@@ -40,7 +40,9 @@ class InconsistentDataError(SafeplanError):
     """The sensed data contradict each other: the pose polytope is empty.
 
     Attributes:
-        conflicting: indices of features that were found to conflict (may be empty).
+        conflicting: indices of the features to blame: a set whose removal makes the
+            rest consistent (safeplan/pose/diagnosis.py), else the features involved
+            (may be empty).
     """
 
     def __init__(self, message: str, conflicting: tuple[int, ...] = ()) -> None:
