@@ -437,8 +437,8 @@ def test_what_the_fuzzer_found(tmp_path, files, argv, expected):
 @pytest.mark.parametrize(
     ("urdf", "said"),
     [
-        ("obstacles: []\n", "is not XML"),
-        ("<mesh/>", "root element <mesh>"),
+        ("obstacles: []\n", "not XML"),
+        ("<mesh/>", "root element is <mesh>"),
         (
             '<robot name="r"><link/><joint name="j" type="revolute"><parent link="a"/>'
             '<child link="b"/></joint></robot>',

@@ -273,9 +273,11 @@ def _check_xml(path: Path, root: str, what: str) -> None:
     try:
         tag = ET.parse(path).getroot().tag
     except (ET.ParseError, OSError, UnicodeDecodeError) as exc:
-        raise PlanningError(f"robot {what} {path} is not XML: {exc}") from None
+        raise PlanningError(f"cannot load robot {what} {path}: not XML ({exc})") from None
     if tag != root:
-        raise PlanningError(f"robot {what} {path} has root element <{tag}>, expected <{root}>")
+        raise PlanningError(
+            f"cannot load robot {what} {path}: its root element is <{tag}>, not <{root}>"
+        )
 
 
 def _lock(model, geom_model, locked: Mapping[str, float], where: Path):
