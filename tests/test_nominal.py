@@ -164,3 +164,24 @@ def test_noisy_faces_around_one_axis_leave_the_axial_slide_free():
     ext = pb.deviation_extents()
     assert np.all(np.isfinite(ext[3:]))  # rotations are bounded
     assert pb.polytope.extent(np.concatenate([axis, np.zeros(3)])) == (-np.inf, np.inf)
+
+
+def test_residuals_of_bounds_built_from_a_subset_of_the_features():
+    """Feature indices are places in the scenario, not in the subset the bounds saw."""
+    from pathlib import Path
+
+    from safeplan.io.scenario import load_scenario
+
+    root = Path(__file__).resolve().parents[1]
+    scen = load_scenario(root / "safeplan" / "data" / "demo" / "contacts.json")
+    feats = list(scen.features)
+    full = compute_pose_bounds(feats)
+    sub = compute_pose_bounds(feats[1:])
+    ratios = sub.bound_ratios()
+    assert len(ratios) == len(feats) - 1 and all(r.size for r in ratios)
+    assert len(sub.residuals()) == len(feats) - 1
+    assert sub.is_consistent(sub.nominal, slack=1e-9) == all(np.all(r <= 1 + 1e-9) for r in ratios)
+    # the same feature gives the same ratio at the same pose, wherever it sits
+    at = full.nominal
+    for a, b in zip(full.bound_ratios(at)[1:], sub.bound_ratios(at), strict=True):
+        assert np.allclose(a, b)

@@ -142,11 +142,20 @@ class PoseBounds:
         """Per feature, its sense residuals divided by their bounds (|r| <= 1: consistent)."""
         pose = pose or self.nominal
         out: list[np.ndarray] = [np.empty(0)] * len(self.features)
+        slot = self._slots()
         for b in self.batches:
             r = b.model.residual(b.data, pose.rotation, pose.position) / b.eps
             for i, fi in enumerate(b.indices):
-                out[int(fi)] = r[i]
+                out[slot[int(fi)]] = r[i]
         return out
+
+    def _slots(self) -> dict[int, int]:
+        """Feature index (its place in the scenario) -> its position in :attr:`features`.
+
+        The two differ when the bounds were computed from a subset of a scenario's
+        features (the conflict diagnosis does that).
+        """
+        return {int(f.index): k for k, f in enumerate(self.features)}
 
     def bound_ratios(self, pose: Pose | None = None) -> list[np.ndarray]:
         """Per feature, its residuals against its bounds (<= 1: consistent).
@@ -156,10 +165,11 @@ class PoseBounds:
         """
         pose = pose or self.nominal
         out: list[np.ndarray] = [np.empty(0)] * len(self.features)
+        slot = self._slots()
         for b in self.batches:
             r = b.bound_ratios(b.model.residual(b.data, pose.rotation, pose.position))
             for i, fi in enumerate(b.indices):
-                out[int(fi)] = r[i]
+                out[slot[int(fi)]] = r[i]
         return out
 
     def is_consistent(self, pose: Pose, slack: float = 0.0) -> bool:
