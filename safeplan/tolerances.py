@@ -64,6 +64,7 @@ class Tolerances:
             removed together, and re-inserting a removed one is not tried.
         diagnosis_named: most features named in a diagnosis message.
         max_scene_parts: most obstacles or shapes in one scene.
+        max_name_chars: longest feature name (names appear in messages).
         max_mesh_vertices: most vertices of one mesh.
         max_file_bytes: largest input file.
         max_nesting: deepest nesting of lists and mappings in an input document.
@@ -126,6 +127,7 @@ class Tolerances:
     diagnosis_gross: float = 1.0
     diagnosis_named: int = 5
     max_scene_parts: int = 10_000
+    max_name_chars: int = 200
     max_mesh_vertices: int = 1_000_000
     max_file_bytes: int = 100_000_000
     max_nesting: int = 100

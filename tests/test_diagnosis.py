@@ -234,3 +234,33 @@ def test_an_unknown_reach_is_a_solver_failure_not_bounds_that_do_not_close(monke
     _unknown_for_pose_lps(monkeypatch)
     with pytest.raises(SolverError, match="no verdict"):
         _ = pb.polytope
+
+
+def test_named_features_are_named_in_messages(tmp_path, capsys):
+    """A feature's ``name`` is kept and shown next to its index (diagnosis and loading)."""
+    from pathlib import Path
+
+    from safeplan.errors import InvalidInputError
+    from safeplan.io.scenario import load_scenario
+
+    demo = Path(__file__).resolve().parents[1] / "safeplan" / "data" / "demo" / "contacts.json"
+    doc = json.loads(demo.read_text())
+    for i, f in enumerate(doc["features"]):
+        f["name"] = f"contact {i}"
+    doc["features"][2]["point"] = [p + 0.5 for p in doc["features"][2]["point"]]
+    path = tmp_path / "named.json"
+    path.write_text(json.dumps(doc))
+    assert main(["bounds", str(path)]) == EXIT_INCONSISTENT
+    assert 'removing feature 2 ("contact 2") makes the rest' in capsys.readouterr().err
+    doc["features"][2]["name"] = ""
+    path.write_text(json.dumps(doc))
+    assert main(["bounds", str(path)]) == 2
+    doc["features"][2]["name"] = "x" * 201
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InvalidInputError, match=r'field "name": a name of 201 characters'):
+        load_scenario(path)
+    doc["features"][2]["name"] = "thumb"
+    doc["features"][2]["point"] = True
+    path.write_text(json.dumps(doc))
+    with pytest.raises(InvalidInputError, match=r'feature 2 \("thumb"\), field "point"'):
+        load_scenario(path)

@@ -50,6 +50,7 @@ TESTED_ELSEWHERE = {
     "max_seed": "test_loaders_strict.py (task seed), test_cli_robust.py (--seed)",
     "max_joint_value": "test_loaders_strict.py (task start/goal, MotionPlanRequest)",
     "max_link_scale": "test_moveit_fields.py (link_scale 1e6 refused)",
+    "max_name_chars": "test_diagnosis.py (a 201-character feature name refused)",
 }
 #: TOL fields named max_/min_ that do not bound an input (internal switches)
 NOT_INPUT_LIMITS = {"max_vertex_rows"}

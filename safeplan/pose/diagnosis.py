@@ -34,8 +34,8 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -76,6 +76,11 @@ class Diagnosis:
     involved: tuple[int, ...]
     limit: int
     probes: int
+    names: Mapping[int, str] = field(default_factory=dict)
+
+    def _label(self, i: int) -> str:
+        name = self.names.get(i)
+        return f'{i} ("{name}")' if name else str(i)
 
     @property
     def found(self) -> bool:
@@ -88,12 +93,13 @@ class Diagnosis:
             k = len(self.removed)
             if k == 1:
                 return (
-                    f"{PREFIX}: removing feature {self.removed[0]} makes the rest consistent "
+                    f"{PREFIX}: removing feature {self._label(self.removed[0])} makes the rest "
+                    "consistent "
                     f"(its residual is {_times(self.ratios[0])} its bound at the pose that "
                     "fits the rest); check its matching to the model and its bounds"
                 )
             if k <= TOL.diagnosis_named:
-                names = _and([str(i) for i in self.removed])
+                names = _and([self._label(i) for i in self.removed])
                 res = _and([_times(r) for r in self.ratios])
                 return (
                     f"{PREFIX}: removing features {names} makes the rest consistent "
@@ -405,8 +411,9 @@ def diagnose_conflict(bounds: PoseBounds, chart_name: str, method: str) -> Diagn
     limit = min(N - 1, max(TOL.diagnosis_min_set, math.ceil(TOL.diagnosis_fraction * N)))
     removed, sub, involved = search.grow(limit) if limit > 0 else ([], None, [])
     index = [f.index for f in search.features]
+    names = {f.index: f.name for f in search.features if getattr(f, "name", None)}
     if sub is None:
-        return Diagnosis((), (), tuple(index[p] for p in involved), limit, search.probes)
+        return Diagnosis((), (), tuple(index[p] for p in involved), limit, search.probes, names)
     removed, sub = search.shrink(removed, sub)
     r = search.ratios(removed, sub.nominal)
     order = np.argsort(-r, kind="stable")
@@ -416,4 +423,5 @@ def diagnose_conflict(bounds: PoseBounds, chart_name: str, method: str) -> Diagn
         tuple(index[p] for p in involved),
         limit,
         search.probes,
+        names,
     )

@@ -109,6 +109,7 @@ class Feature:
             bounds the norm of the field's group of sense variables (cone, disk, ball).
         axes: bound field -> unit first axis of its two-value (box) form
             (``tilt_axis``, ``offset_axis``), reference frame.
+        name: the feature's ``name`` in its file (for messages), or None.
     """
 
     kind: str
@@ -122,6 +123,12 @@ class Feature:
     bounds_given: Mapping[str, np.ndarray] = field(default_factory=dict)
     ball: tuple[bool, ...] = ()
     axes: Mapping[str, np.ndarray] = field(default_factory=dict)
+    name: str | None = None
+
+    @property
+    def label(self) -> str:
+        """How messages name the feature: ``feature 3`` or ``feature 3 ("thumb tip")``."""
+        return f"feature {self.index}" + (f' ("{self.name}")' if self.name else "")
 
     @property
     def has_direction(self) -> bool:
@@ -174,6 +181,9 @@ class Feature:
         where = f"feature {index}"
         if not isinstance(spec, Mapping):
             raise InvalidInputError(f"expected an object, got {type(spec).__name__}", where=where)
+        tag = spec.get("name")
+        if isinstance(tag, str) and tag.strip() and len(tag) <= TOL.max_name_chars:
+            where = f'feature {index} ("{tag.strip()}")'
         if space not in ("se3", "se2"):
             raise InvalidInputError(f"unknown space {space!r}; accepted: 'se3', 'se2'", where=where)
         dim = 3 if space == "se3" else 2
@@ -277,9 +287,20 @@ class Feature:
             arr.setflags(write=False)
         if direction is not None:
             direction.setflags(write=False)
+        name = spec.get("name")
+        if name is not None and not (isinstance(name, str) and name.strip()):
+            raise InvalidInputError(
+                f"expected a non-empty name, got {describe(name)}", where=f'{where}, field "name"'
+            )
+        if name is not None and len(name) > TOL.max_name_chars:
+            raise InvalidInputError(
+                f"a name of {len(name)} characters; at most {TOL.max_name_chars}",
+                where=f'{where}, field "name"',
+            )
         return cls(
-            kind, space, point, direction, model, eps, polar, index, given, tuple(ball), axes
-        )
+            kind, space, point, direction, model, eps, polar, index, given, tuple(ball), axes,
+            name.strip() if name else None,
+        )  # fmt: skip
 
 
 def _bound_axes(
