@@ -65,6 +65,11 @@ class Tolerances:
         diagnosis_named: most features named in a diagnosis message.
         max_scene_parts: most obstacles or shapes in one scene.
         max_name_chars: longest feature name (names appear in messages).
+        max_swept_object_vertices: hull vertices of the object above which its swept
+            hull is built from a containing polytope of half as many supporting planes
+            (``margins.margin.circumscribed_vertices``; conservative, 0.16 % of the
+            radius looser on a sphere): the swept cloud has one point per object vertex
+            and pose-polytope vertex.
         max_mesh_vertices: most vertices of one mesh.
         max_file_bytes: largest input file.
         max_nesting: deepest nesting of lists and mappings in an input document.
@@ -128,6 +133,7 @@ class Tolerances:
     diagnosis_named: int = 5
     max_scene_parts: int = 10_000
     max_name_chars: int = 200
+    max_swept_object_vertices: int = 8000
     max_mesh_vertices: int = 1_000_000
     max_file_bytes: int = 100_000_000
     max_nesting: int = 100

@@ -313,3 +313,50 @@ def test_huge_directions_are_normalised_without_overflow():
 
     D = unit_directions([[1e200, 0, 0], [1e308, 1e308, 0], [0, 0, -3.0]])
     assert np.allclose(D, [[1, 0, 0], [2**-0.5, 2**-0.5, 0], [0, 0, -1]])
+
+
+def test_circumscribed_vertices_contain_the_hull_and_stay_close():
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    from safeplan.margins.margin import circumscribed_vertices
+
+    rng = np.random.default_rng(3)
+    box = trimesh.creation.box((0.3, 0.1, 0.02)).subdivide().subdivide().subdivide()
+    for pts in (
+        trimesh.creation.icosphere(subdivisions=5, radius=0.1).vertices,
+        np.asarray(box.vertices) + rng.normal(size=box.vertices.shape) * 1e-4,
+        rng.normal(size=(20_000, 3)) * [0.2, 0.05, 0.01] + [0.3, 0.0, -0.1],
+    ):
+        C = circumscribed_vertices(pts, 2000)
+        assert len(C) < 5000
+        eq = ConvexHull(C).equations
+        assert np.all(pts @ eq[:, :3].T + eq[:, 3] <= 1e-12)  # every point inside
+        # and it reaches past the points' support by a small fraction of their extent
+        D = fibonacci_directions(500)
+        extent = np.max(np.linalg.norm(pts - pts.mean(axis=0), axis=1))
+        over = np.max(C @ D.T, axis=0) - np.max(pts @ D.T, axis=0)
+        assert np.all(over >= -1e-12) and np.max(over) < 0.005 * extent
+
+
+def test_large_mesh_margins_are_conservative_and_close(monkeypatch):
+    """Above TOL.max_swept_object_vertices the swept hull uses a containing polytope."""
+    import sys
+
+    import trimesh
+
+    from safeplan.tolerances import TOL
+
+    mm = sys.modules["safeplan.margins.margin"]
+
+    ball = Mesh.from_points(trimesh.creation.icosphere(subdivisions=4, radius=0.08).vertices)
+    P = random_polytope(np.random.default_rng(5))
+    exact = MarginModel.build(P, ball, R_NOM).margin(DIRS).margin_m
+    from dataclasses import replace
+
+    monkeypatch.setattr(mm, "TOL", replace(TOL, max_swept_object_vertices=2000))
+    coarse_model = MarginModel.build(P, ball, R_NOM)
+    assert len(coarse_model.swept_points) < 2 * len(ball.hull_vertices()) * len(P.vertex_set)
+    coarse = coarse_model.margin(DIRS).margin_m
+    assert np.all(coarse >= exact - 1e-12)
+    assert np.max(coarse - exact) < 0.01 * 0.08  # 1000 half-spaces: within 1 % of the radius

@@ -95,16 +95,15 @@ def convex(points) -> fcl.CollisionGeometry:
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     hull = ConvexHull(pts)
     verts = pts[hull.vertices]
-    remap = {int(v): i for i, v in enumerate(hull.vertices)}
-    faces = []
-    for simplex, eq in zip(hull.simplices, hull.equations, strict=True):
-        i, j, k = (remap[int(v)] for v in simplex)
-        # orient each triangle outward (qhull's simplices are unordered)
-        nrm = np.cross(verts[j] - verts[i], verts[k] - verts[i])
-        if float(nrm @ eq[:3]) < 0.0:
-            j, k = k, j
-        faces.extend((3, i, j, k))
-    return fcl.Convex(verts, len(hull.simplices), np.asarray(faces, dtype=np.int64))
+    remap = np.full(len(pts), -1, dtype=np.int64)
+    remap[hull.vertices] = np.arange(len(hull.vertices))
+    tri = remap[hull.simplices]
+    # orient each triangle outward (qhull's simplices are unordered)
+    a, b, c = verts[tri[:, 0]], verts[tri[:, 1]], verts[tri[:, 2]]
+    inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0.0
+    tri[inward, 1], tri[inward, 2] = tri[inward, 2], tri[inward, 1].copy()
+    faces = np.hstack([np.full((len(tri), 1), 3, dtype=np.int64), tri]).reshape(-1)
+    return fcl.Convex(verts, len(tri), faces)
 
 
 class _ProxiedObject(fcl.CollisionObject):

@@ -265,7 +265,12 @@ class MarginModel:
                     V[:, 3:] = 0.0  # rotations about the origin map the shape onto itself
                 w_max = float(np.max(np.linalg.norm(V[:, 3:], axis=1)))
                 rem = 0.5 * shape.radius_m * w_max**2
-                pts = _swept_cloud_hull(shape.hull_vertices() @ R.T, V)
+                r = shape.hull_vertices()
+                if r.shape[0] > TOL.max_swept_object_vertices:
+                    # a containing polytope with fewer vertices: the swept hull of every
+                    # hull vertex at every polytope vertex would cost nq * nv points
+                    r = circumscribed_vertices(r, TOL.max_swept_object_vertices // 2)
+                pts = _swept_cloud_hull(r @ R.T, V)
                 return cls(shape, polytope, R, "vertices", w_max, rem, V, pts)
         w_max = 0.0 if shape.rotation_invariant else _w_bound(polytope)
         rem = 0.5 * shape.radius_m * w_max**2
@@ -388,6 +393,56 @@ def _hull_points(P: np.ndarray) -> np.ndarray:
         return P[ConvexHull(P).vertices]
     except (QhullError, ValueError):
         return np.unique(P, axis=0)
+
+
+def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
+    """Vertices of a convex polytope that contains the hull of ``points``, with few vertices.
+
+    The intersection of about ``k`` supporting half-spaces of the hull: its ``k / 2``
+    largest facets (coplanar triangles merged), which keep a part's flat faces, edges
+    and corners exact, and ``k / 2`` planes ``u . x <= h(u)`` with normals spread over
+    the sphere (:func:`fibonacci_directions`) and offsets the points' supports, which
+    bound the curved rest (there the polytope reaches past the hull by a second-order
+    amount in the spacing of the normals: measured 0.16 % of the radius of a
+    164k-vertex sphere at ``k = 4000``, nothing on boxes and faceted cylinders). Every
+    plane supports the hull, so the intersection contains it; offsets are pushed out by
+    a rounding allowance. The hull's own vertices are returned when they are fewer.
+
+    Args:
+        points: (n, 3) points whose hull has volume.
+        k: number of half-spaces (at least 8).
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    k = max(int(k), 8)
+    centre = points.mean(axis=0)
+    scale = max(float(np.max(np.abs(points - centre))), 1.0)
+    hull = ConvexHull(points)
+    P = hull.points[hull.vertices]
+    # facets: merge coplanar triangles, keep the largest planes
+    eq = hull.equations  # rows (n, c): n . x + c <= 0 inside, n unit
+    tri = hull.points[hull.simplices]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    key = np.round(np.hstack([eq[:, :3], eq[:, 3:] / scale]), 7)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    total = np.bincount(group, weights=area)
+    first = np.full(total.shape[0], -1)
+    first[group[::-1]] = np.arange(len(group))[::-1]
+    best = np.argsort(-total, kind="stable")[: k // 2]
+    N_f = eq[first[best], :3]
+    # the support along each facet normal (exact, not the rounded plane)
+    h_f = np.max(P @ N_f.T, axis=0)
+    U = fibonacci_directions(k - len(best))
+    h_u = np.max(P @ U.T, axis=0) if len(P) * len(U) <= 4 * _CLOUD_CHUNK else np.array(
+        [float(np.max(P @ u)) for u in U]
+    )
+    N = np.vstack([N_f, U])
+    h = np.concatenate([h_f, h_u]) + TOL.lp_feasibility * scale  # rounding must not cut
+    # qhull's convention: rows [A | -b] for A x <= b
+    hs = HalfspaceIntersection(np.hstack([N, -h[:, None]]), centre)
+    out = _hull_points(hs.intersections)
+    return out if len(out) < len(P) else P
 
 
 def _swept_cloud_hull(r: np.ndarray, V: np.ndarray) -> np.ndarray:
