@@ -30,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from safeplan.planning.task import load_task, prepare_grasp, run_task, scene_obstacles
+from safeplan.io import load_task
+from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
 
 MODES = ("none", "padding", "swept")
 EDGES = ("certified", "discrete")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from safeplan.collision import scene_from_dict
 from safeplan.collision.clearance import check_clearance
-from safeplan.collision.scene import scene_from_dict
 from safeplan.io.scenario import scenario_from_dict
 from safeplan.margins.margin import MarginModel
 from safeplan.pose import compute_pose_bounds

@@ -6,8 +6,9 @@ Run from the repository root:  python examples/planner_hook.py
 import numpy as np
 
 from safeplan.cli.demo_cmd import demo_task_path
+from safeplan.io import load_task
+from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
 from safeplan.planning.hook import SafetyChecker
-from safeplan.planning.task import load_task, prepare_grasp, run_task, scene_obstacles
 
 task = load_task(demo_task_path())  # arm6, table + shelf, box known from 6 contacts
 grasp = prepare_grasp(task.grasp, "swept")  # pose bounds -> margins -> swept hull

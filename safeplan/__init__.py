@@ -3,7 +3,8 @@
 Pipeline (one stage per subpackage, data flows one way):
 ``pose`` (sensed features -> nominal pose -> pose polytope) -> ``margins``
 (directional margins, inflated geometry) -> ``collision`` (FCL clearance) ->
-``planning`` (Pinocchio + OMPL, certified edges).
+``planning`` (Pinocchio + OMPL, certified edges). ``io`` reads the files,
+``pipeline`` runs the stages on a task (docs/architecture.md).
 
 Importing ``safeplan`` is cheap: heavy backends are imported by the modules that use them.
 """
@@ -36,8 +37,8 @@ _LAZY = {
     "check_clearance": "safeplan.collision.clearance",
     "SafetyChecker": "safeplan.planning.hook",
     "plan": "safeplan.planning.planner",
-    "load_task": "safeplan.planning.task",
-    "run_task": "safeplan.planning.task",
+    "load_task": "safeplan.io.task",
+    "run_task": "safeplan.pipeline",
 }
 
 __all__ = [

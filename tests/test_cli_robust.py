@@ -197,7 +197,7 @@ def test_json_text_is_strict_and_keeps_non_finite_numbers():
 
 @pytest.mark.parametrize("dest", ["file", "-"])
 def test_plan_json_with_infinite_clearance(capsys, tmp_path, monkeypatch, dest):
-    from safeplan.planning.task import TaskRun
+    from safeplan.pipeline import TaskRun
 
     to_json = TaskRun.to_json
 

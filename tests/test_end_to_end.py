@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 
 from safeplan.cli.demo_cmd import demo_task_path
+from safeplan.io import load_task
+from safeplan.pipeline import run_task
 from safeplan.planning.recheck import recheck_path
-from safeplan.planning.task import load_task, run_task
 from safeplan.pose.sampling import sample_consistent_poses, sample_polytope
 
 

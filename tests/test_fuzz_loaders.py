@@ -27,9 +27,9 @@ from hypothesis import strategies as st
 from safeplan.collision.scene import load_scene
 from safeplan.errors import SafeplanError
 from safeplan.geometry import shape_from_spec
+from safeplan.io import load_task, read_motion_request
 from safeplan.io.files import read_document
 from safeplan.io.scenario import load_scenario
-from safeplan.planning.task import load_task, read_motion_request
 from tests.fuzz_files import (
     MESHES,
     PANDA_JOINTS,

@@ -32,9 +32,9 @@ from hypothesis import strategies as st
 from safeplan.cli import EXIT_INVALID, main
 from safeplan.collision.scene import load_scene
 from safeplan.errors import InvalidInputError
+from safeplan.io import read_motion_request
 from safeplan.io.files import read_document
 from safeplan.io.scenario import load_scenario
-from safeplan.planning.task import read_motion_request
 from safeplan.tolerances import TOL, Tolerances
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -132,7 +132,7 @@ def _inline_mesh_scene(vertices, triangles) -> dict:
 
 
 def test_inline_mesh_vertex_count(tmp_path, monkeypatch):
-    import safeplan.collision.scene as scene_module
+    import safeplan.io.moveit as scene_module
 
     # at the real limit the document itself (3 values a vertex) passes TOL.max_document_nodes
     # first, which refuses it too; the mesh's own limit is checked here at a small value

@@ -27,9 +27,9 @@ from safeplan.cli import main
 from safeplan.cli.demo_cmd import demo_task_path
 from safeplan.collision.scene import load_scene
 from safeplan.errors import InvalidInputError
+from safeplan.io import load_task, read_motion_request
 from safeplan.io.files import read_document
 from safeplan.io.scenario import load_scenario
-from safeplan.planning.task import load_task, read_motion_request
 from safeplan.tolerances import TOL
 
 ROOT = Path(__file__).resolve().parents[1]

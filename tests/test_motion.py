@@ -123,7 +123,8 @@ def test_evaluation_budget_rejects(robot):
 def demo_checker():
     """The demo task's checker: arm6, table and shelf, the swept-inflated box."""
     from safeplan.cli.demo_cmd import demo_task_path
-    from safeplan.planning.task import load_task, prepare_grasp, scene_obstacles
+    from safeplan.io import load_task
+    from safeplan.pipeline import prepare_grasp, scene_obstacles
 
     task = load_task(demo_task_path())
     grasp = prepare_grasp(task.grasp, "swept")

@@ -21,17 +21,13 @@ from scipy.spatial import ConvexHull
 
 from safeplan.adapters import fcl_
 from safeplan.cli import main
-from safeplan.collision import load_scene, scene_from_moveit
+from safeplan.collision import load_scene
 from safeplan.errors import InvalidInputError, PlanningError, SafeplanWarning
+from safeplan.io import load_motion_request, load_task, read_motion_request, scene_from_moveit
+from safeplan.pipeline import scene_obstacles
 from safeplan.planning.bodies import AttachedObject, scaled_padded_piece, shape_polytope
 from safeplan.planning.hook import SafetyChecker
 from safeplan.planning.robot_model import RobotModel
-from safeplan.planning.task import (
-    load_motion_request,
-    load_task,
-    read_motion_request,
-    scene_obstacles,
-)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from planning_helpers import held_box
@@ -723,7 +719,7 @@ def test_allowed_planning_time_is_the_task_time_limit_unless_the_task_gives_one(
 
 
 def test_plan_refuses_a_start_the_padded_link_makes_touch_the_table(tmp_path):
-    from safeplan.planning.task import run_task
+    from safeplan.pipeline import run_task
 
     goal = [0.0, -0.5, 0.5, 0.0, 0.0, 0.0]
     clear = _task(tmp_path, goal=goal, time_limit=2)

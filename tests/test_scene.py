@@ -9,9 +9,10 @@ from hypothesis import strategies as st
 from margins_support import DATA
 
 import safeplan.collision as collision
-from safeplan.collision import load_scene, pose_matrix, scene_from_dict, scene_from_moveit
+from safeplan.collision import load_scene, pose_matrix, scene_from_dict
 from safeplan.errors import InvalidInputError
 from safeplan.geometry import Box, Cone, Cylinder, Mesh, Sphere
+from safeplan.io import scene_from_moveit
 
 
 def test_all_names_resolve():

@@ -5,8 +5,9 @@ from pathlib import Path
 
 import pytest
 
+from safeplan.io import load_task
+from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
 from safeplan.planning import SafetyChecker
-from safeplan.planning.task import load_task, prepare_grasp, run_task, scene_obstacles
 
 TASKS = Path(str(resources.files("safeplan") / "data" / "tasks"))
 NAMES = ["narrow_shelf", "divider"]

@@ -11,7 +11,7 @@ import yaml
 
 from safeplan.cli.demo_cmd import demo_task_path
 from safeplan.errors import InvalidInputError, PlanningError, SafeplanError
-from safeplan.planning.task import load_task, read_motion_request
+from safeplan.io import load_task, read_motion_request
 
 
 @pytest.fixture
@@ -121,7 +121,7 @@ def test_a_mistyped_grasp_link_is_named_before_any_frame_check(tmp_path):
     from pathlib import Path
 
     from safeplan.errors import InvalidInputError
-    from safeplan.planning.task import load_task
+    from safeplan.io import load_task
 
     demo = Path(__file__).resolve().parents[1] / "safeplan" / "data" / "demo"
     text = (demo / "task.yaml").read_text().replace("link: tool0", "link: tool_0")

@@ -144,8 +144,9 @@ def _robot_json(rc: RobotCheck) -> dict:
 def run_at(args: argparse.Namespace) -> int:
     """``check TASK --at ...``: print the report; 0 when safe, 1 otherwise."""
     from safeplan.collision import check_clearance, load_scene
+    from safeplan.io import load_task
+    from safeplan.pipeline import prepare_grasp, scene_obstacles
     from safeplan.planning.hook import SafetyChecker
-    from safeplan.planning.task import load_task, prepare_grasp, scene_obstacles
 
     if args.pose is not None:
         raise InvalidInputError(

@@ -73,8 +73,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the demo; 0 when the plan is found, certified and survives the re-check."""
     from safeplan.cli.output import OutputError, format_pose_bounds
     from safeplan.cli.plan_cmd import format_run
+    from safeplan.io import load_task
+    from safeplan.pipeline import run_task
     from safeplan.planning.recheck import recheck_path
-    from safeplan.planning.task import load_task, run_task
     from safeplan.pose.sampling import sample_polytope
 
     if not 1 <= args.samples <= TOL.max_demo_samples:

@@ -90,7 +90,8 @@ def run(args: argparse.Namespace) -> int:
     """Plan and report; 0 when a certified exact path was found, 1 otherwise."""
     from dataclasses import replace
 
-    from safeplan.planning.task import load_task, run_task
+    from safeplan.io import load_task
+    from safeplan.pipeline import run_task
 
     check_seed(args.seed)
     t = args.time_limit

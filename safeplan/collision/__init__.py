@@ -1,7 +1,8 @@
-"""Collision stage: scene files and FCL clearance checks of the uncertain object.
+"""Collision stage: scenes of obstacles and FCL clearance checks of the uncertain object.
 
-:mod:`safeplan.collision.scene` reads scenes (safeplan JSON/YAML, MoveIt PlanningScene
-YAML); :mod:`safeplan.collision.clearance` runs the grasped-part clearance check.
+:mod:`safeplan.collision.scene` holds the :class:`Scene` values and reads safeplan scene
+files (:func:`load_scene` hands MoveIt PlanningScenes to :mod:`safeplan.io.moveit`);
+:mod:`safeplan.collision.clearance` runs the grasped-part clearance check.
 Theory: docs/margins.md.
 """
 
@@ -14,23 +15,27 @@ from safeplan.collision.clearance import (
     check_clearance,
 )
 from safeplan.collision.scene import (
+    AttachedBody,
+    CollisionMatrix,
     Obstacle,
+    RobotContent,
     Scene,
     load_scene,
     pose_matrix,
     scene_from_dict,
-    scene_from_moveit,
 )
 
 __all__ = [
     "STATUSES",
+    "AttachedBody",
     "ClearanceReport",
+    "CollisionMatrix",
     "Obstacle",
     "ObstacleClearance",
+    "RobotContent",
     "Scene",
     "check_clearance",
     "load_scene",
     "pose_matrix",
     "scene_from_dict",
-    "scene_from_moveit",
 ]

@@ -45,6 +45,7 @@ __all__ = [
     "describe",
     "read_direction",
     "read_integer",
+    "read_keyed_vector",
     "read_number",
     "read_vector",
     "short_repr",
@@ -323,6 +324,28 @@ def read_vector(
             where=where,
         )
     return arr
+
+
+def read_keyed_vector(
+    value: Any, keys: tuple[str, ...], where: str, quantity: Quantity = COORDINATE
+) -> np.ndarray:
+    """A (len(keys),) vector given as a list or as a mapping of its named entries.
+
+    ``{x: 1, z: 2}`` with keys ``("x", "y", "z")`` is ``[1, 0, 2]`` (a missing key is 0),
+    as ROS messages (``geometry_msgs/Point``, ``Quaternion``) written as YAML have it.
+
+    Raises:
+        InvalidInputError: an unknown key, and everything :func:`read_vector` refuses.
+    """
+    if isinstance(value, Mapping):
+        extra = [k for k in value if k not in keys]
+        if extra:
+            raise InvalidInputError(
+                f"unknown key {short_repr(extra[0])} (accepted: {', '.join(keys)})", where=where
+            )
+        value = [value.get(k, 0.0) for k in keys]
+    what = f"{len(keys)} numbers or a mapping of {', '.join(keys)}"
+    return read_vector(value, len(keys), where, quantity, what=what)
 
 
 def unit_vector(arr: np.ndarray, where: str) -> np.ndarray:

@@ -65,7 +65,7 @@ def recheck_path(
         robot: the :class:`~safeplan.planning.robot_model.RobotModel`.
         link: the holding frame.
         shape: the object's shape (object frame); non-convex meshes by convex pieces.
-        scene: the :class:`~safeplan.collision.scene.Scene`.
+        scene: the scene (a collision-stage ``Scene``: its ``obstacles``' convex parts).
         path: (m, dof) joint path.
         T_link_object_poses: (4, 4) object poses in the link frame to test.
         step_rad: largest joint change between checked configurations.

@@ -193,7 +193,7 @@ class RobotModel:
         """This robot as a MoveIt scene configures it; see :mod:`.scene_robot`.
 
         Args:
-            content: a :class:`~safeplan.collision.scene.RobotContent` (link padding and
+            content: the scene's ``RobotContent`` (link padding and
                 scale, allowed collision matrix, attached objects) or None.
 
         Returns:

@@ -1,9 +1,10 @@
 """The robot as a MoveIt PlanningScene configures it (padding, allowed collisions, attachments).
 
-A MoveIt scene says things about the robot as well as the world
-(:class:`safeplan.collision.scene.RobotContent`). :func:`configure_robot` applies them to
-a :class:`~safeplan.planning.robot_model.RobotModel`, giving a new model that the
-checkers use like any other:
+A MoveIt scene says things about the robot as well as the world (a ``RobotContent``
+of the collision stage read from the scene file, taken here as plain values).
+:func:`configure_robot` applies them to a
+:class:`~safeplan.planning.robot_model.RobotModel`, giving a new model that the checkers
+use like any other:
 
 - ``link_padding`` / ``link_scale``: every collision geometry of the link (and of the
   objects attached to it, as MoveIt does) is scaled about its own origin (a mesh about
@@ -46,7 +47,8 @@ def configure_robot(robot: RobotModel, content) -> RobotModel:
 
     Args:
         robot: the robot; any earlier configuration is replaced (``robot.base`` is used).
-        content: a :class:`~safeplan.collision.scene.RobotContent` or None.
+        content: the scene's robot content (a ``RobotContent`` of the collision stage,
+            plain values read attribute by attribute) or None.
 
     Returns:
         ``robot`` itself when ``content`` is None or changes nothing, else a new model.

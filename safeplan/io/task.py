@@ -1,10 +1,7 @@
 """Task files: robot + scene + grasped object with sensed contacts + start/goal.
 
-The glue of the whole pipeline (planning issue, section 5)::
-
-    sensing (link frame) --pose stage--> nominal grasp + polytope
-        --margins stage--> inflated geometry (none / padding / swept)
-        --> AttachedObject on the link --> SafetyChecker --> OMPL plan
+This module reads and validates the file (and a MoveIt MotionPlanRequest giving the
+start and goal); :func:`safeplan.pipeline.run_task` runs the stages on the result.
 
 Format (YAML or JSON; paths relative to the task file)::
 
@@ -51,15 +48,10 @@ from safeplan.tolerances import TOL
 __all__ = [
     "Grasp",
     "MotionRequest",
-    "PreparedGrasp",
     "Task",
-    "TaskRun",
     "load_motion_request",
     "load_task",
-    "prepare_grasp",
     "read_motion_request",
-    "run_task",
-    "scene_obstacles",
     "task_from_dict",
 ]
 
@@ -92,8 +84,8 @@ class Task:
     """A validated planning task.
 
     Attributes:
-        robot: the :class:`~safeplan.planning.robot_model.RobotModel`.
-        scene: the :class:`~safeplan.collision.scene.Scene` or None.
+        robot: the :class:`~safeplan.planning.RobotModel`.
+        scene: the :class:`~safeplan.collision.Scene` or None.
         grasp: the held object or None.
         start: (dof,) start configuration.
         goal: (dof,) goal configuration.
@@ -121,73 +113,6 @@ class Task:
     method: str | None = None
 
 
-@dataclass(frozen=True, eq=False)
-class PreparedGrasp:
-    """The grasp after the pose and margins stages.
-
-    Attributes:
-        bounds: :class:`~safeplan.pose.PoseBounds` of the object in the link frame.
-        margins: the :class:`~safeplan.margins.margin.MarginModel`.
-        inflated: the :class:`~safeplan.margins.inflate.InflatedGeometry` used.
-        attached: the :class:`~safeplan.planning.bodies.AttachedObject` given to the checker.
-    """
-
-    bounds: object
-    margins: object
-    inflated: object
-    attached: object
-
-
-@dataclass(frozen=True, eq=False)
-class TaskRun:
-    """A planned task.
-
-    Attributes:
-        task: the task.
-        result: the :class:`~safeplan.planning.planner.PlanResult`.
-        grasp: the prepared grasp (None without one).
-        checker: the :class:`~safeplan.planning.hook.SafetyChecker` that certified it.
-        inflation: the inflation mode used.
-    """
-
-    task: Task
-    result: object
-    grasp: PreparedGrasp | None
-    checker: object
-    inflation: str
-
-    def to_json(self) -> dict:
-        """The ``safeplan plan --json`` document."""
-        r = self.result
-        doc = {
-            "status": r.status.value,
-            "joint_names": list(r.joint_names),
-            "path": r.path.tolist(),
-            "planning_time_s": r.planning_time_s,
-            "total_time_s": r.total_time_s,
-            "min_clearance_m": r.min_clearance_m,
-            "min_clearance_upper_m": r.min_clearance_upper_m,
-            "certified": bool(r.certified),
-            "message": r.message,
-            "planner": r.planner,
-            "state_checks": r.state_checks,
-            "motion_checks": r.motion_checks,
-            "inflation": self.inflation,
-            "guarantee": None,
-            "object_pose_in_link": None,
-        }
-        if self.grasp is not None:
-            doc["guarantee"] = self.grasp.margins.polytope.guarantee
-            nom = self.grasp.bounds.nominal
-            doc["object_pose_in_link"] = {
-                "link": self.task.grasp.link,
-                "position": nom.position.tolist(),
-                "rotation": nom.rotation.tolist(),
-            }
-            doc["padding_m"] = float(self.grasp.margins.padding.padding_m)
-        return doc
-
-
 # ---------------------------------------------------------------------- loading
 def _resolve(base: Path, value, where: str) -> Path:
     if not isinstance(value, str) or not value:
@@ -197,7 +122,7 @@ def _resolve(base: Path, value, where: str) -> Path:
 
 
 def _robot(spec, base: Path):
-    from safeplan.planning.robot_model import RobotModel
+    from safeplan.planning import RobotModel
 
     if not isinstance(spec, Mapping):
         raise InvalidInputError(
@@ -311,7 +236,7 @@ def load_motion_request(path: str | Path, joint_names: Sequence[str]) -> MotionR
             visibility, path or trajectory constraints; attached objects in the start
             state; a start state that moves the robot's base; negative tolerances.
     """
-    from safeplan.collision.scene import check_multi_dof_state
+    from safeplan.io.moveit import check_multi_dof_state
 
     path = Path(path)
     doc = read_document(path)
@@ -584,7 +509,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     Raises:
         InvalidInputError / PlanningError: naming the field.
     """
-    from safeplan.margins.inflate import INFLATION_MODES
+    from safeplan.margins import INFLATION_MODES
 
     base = Path(base_dir)
     if not isinstance(doc, Mapping):
@@ -599,7 +524,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     robot = _robot(doc["robot"], base)
     scene = None
     if doc.get("scene") is not None:
-        from safeplan.collision.scene import load_scene, scene_from_dict
+        from safeplan.collision import load_scene, scene_from_dict
 
         if isinstance(doc["scene"], Mapping):
             scene = scene_from_dict(doc["scene"], base, source="task scene")
@@ -689,83 +614,3 @@ def load_task(path: str | Path) -> Task:
             raise
         # str(exc) already starts with exc.where: name the file once, in front
         raise InvalidInputError(str(exc), where=str(path)) from None
-
-
-# ---------------------------------------------------------------------- running
-def scene_obstacles(scene) -> tuple:
-    """Planning obstacles (convex hull vertices, scene frame) of a scene (or None)."""
-    from safeplan.planning.bodies import Obstacle
-
-    if scene is None:
-        return ()
-    out = []
-    for ob in scene.obstacles:
-        for i, (shape, T) in enumerate(ob.convex_parts()):
-            name = ob.name if i == 0 else f"{ob.name}#{i}"
-            # curved primitives by circumscribed hulls: FCL's polytope distances are exact
-            out.append(Obstacle(name, np.asarray(shape.hull_vertices(), float), T, ob.name))
-    return tuple(out)
-
-
-def prepare_grasp(
-    grasp: Grasp, inflation: str = "swept", method: str | None = None
-) -> PreparedGrasp:
-    """Pose stage + margins stage for a grasp: the object ready to attach.
-
-    Args:
-        grasp: the held object.
-        inflation: ``none``, ``padding`` or ``swept``.
-        method: pose-bound method (default: the sensing scenario's, else ``"rigorous"``).
-
-    Raises:
-        InconsistentDataError: contradicting sensing data.
-        UnboundedError: the sensing leaves a pose direction free (no finite inflation).
-    """
-    from safeplan.margins.inflate import inflate
-    from safeplan.margins.margin import MarginModel
-    from safeplan.planning.bodies import AttachedObject
-    from safeplan.pose import compute_pose_bounds
-
-    pb = compute_pose_bounds(
-        grasp.scenario, length_scale=float(grasp.shape.radius_m), method=method
-    )
-    model = MarginModel.build(pb.polytope, grasp.shape, pb.nominal.rotation)
-    geo = inflate(model, inflation)
-    attached = AttachedObject(
-        grasp.link,
-        pb.nominal.homogeneous(),
-        [np.asarray(p.hull_vertices(), float) for p in geo.pieces],
-        touching=grasp.touching,
-    )
-    return PreparedGrasp(pb, model, geo, attached)
-
-
-def run_task(
-    task: Task,
-    inflation: str | None = None,
-    edge_checking: str = "certified",
-    time_limit_s: float | None = None,
-    seed: int | None = None,
-    method: str | None = None,
-) -> TaskRun:
-    """Plan ``task`` (optionally overriding its inflation mode, time limit, seed or method)."""
-    from safeplan.planning.hook import SafetyChecker
-    from safeplan.planning.planner import plan
-
-    mode = inflation or task.inflation
-    method = method or task.method
-    grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
-    checker = SafetyChecker(
-        task.robot, scene_obstacles(task.scene), grasp.attached if grasp else None
-    )
-    result = plan(
-        checker,
-        task.start,
-        task.goal,
-        planner=task.planner,
-        time_limit_s=time_limit_s or task.time_limit_s,
-        seed=seed if seed is not None else task.seed,
-        simplify=task.simplify,
-        edge_checking=edge_checking,
-    )
-    return TaskRun(task, result, grasp, checker, mode)

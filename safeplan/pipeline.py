@@ -1,0 +1,168 @@
+"""The pipeline: a task's grasp through the pose and margins stages, then planning.
+
+This is where the stages meet (the only module that imports all of them)::
+
+    sensing (link frame) --pose stage--> nominal grasp + polytope
+        --margins stage--> inflated geometry (none / padding / swept)
+        --> AttachedObject on the link --> SafetyChecker --> OMPL plan
+
+A task comes from :func:`safeplan.io.load_task` (file format: :mod:`safeplan.io.task`);
+:func:`run_task` plans it, :func:`prepare_grasp` stops before planning (for a planner
+of your own: pass ``PreparedGrasp.attached`` to :class:`~safeplan.planning.SafetyChecker`).
+Planning itself knows only robots and convex geometry; the scene's shapes become
+planning obstacles in :func:`scene_obstacles`. docs/architecture.md shows the layers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safeplan.io.task import Grasp, Task
+from safeplan.margins import MarginModel, inflate
+from safeplan.pose import compute_pose_bounds
+
+__all__ = ["PreparedGrasp", "TaskRun", "prepare_grasp", "run_task", "scene_obstacles"]
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedGrasp:
+    """The grasp after the pose and margins stages.
+
+    Attributes:
+        bounds: :class:`~safeplan.pose.PoseBounds` of the object in the link frame.
+        margins: the :class:`~safeplan.margins.MarginModel`.
+        inflated: the :class:`~safeplan.margins.InflatedGeometry` used.
+        attached: the :class:`~safeplan.planning.AttachedObject` given to the checker.
+    """
+
+    bounds: object
+    margins: object
+    inflated: object
+    attached: object
+
+
+@dataclass(frozen=True, eq=False)
+class TaskRun:
+    """A planned task.
+
+    Attributes:
+        task: the task.
+        result: the :class:`~safeplan.planning.PlanResult`.
+        grasp: the prepared grasp (None without one).
+        checker: the :class:`~safeplan.planning.SafetyChecker` that certified it.
+        inflation: the inflation mode used.
+    """
+
+    task: Task
+    result: object
+    grasp: PreparedGrasp | None
+    checker: object
+    inflation: str
+
+    def to_json(self) -> dict:
+        """The ``safeplan plan --json`` document."""
+        r = self.result
+        doc = {
+            "status": r.status.value,
+            "joint_names": list(r.joint_names),
+            "path": r.path.tolist(),
+            "planning_time_s": r.planning_time_s,
+            "total_time_s": r.total_time_s,
+            "min_clearance_m": r.min_clearance_m,
+            "min_clearance_upper_m": r.min_clearance_upper_m,
+            "certified": bool(r.certified),
+            "message": r.message,
+            "planner": r.planner,
+            "state_checks": r.state_checks,
+            "motion_checks": r.motion_checks,
+            "inflation": self.inflation,
+            "guarantee": None,
+            "object_pose_in_link": None,
+        }
+        if self.grasp is not None:
+            doc["guarantee"] = self.grasp.margins.polytope.guarantee
+            nom = self.grasp.bounds.nominal
+            doc["object_pose_in_link"] = {
+                "link": self.task.grasp.link,
+                "position": nom.position.tolist(),
+                "rotation": nom.rotation.tolist(),
+            }
+            doc["padding_m"] = float(self.grasp.margins.padding.padding_m)
+        return doc
+
+
+def scene_obstacles(scene) -> tuple:
+    """Planning obstacles (convex hull vertices, scene frame) of a scene (or None)."""
+    from safeplan.planning import Obstacle
+
+    if scene is None:
+        return ()
+    out = []
+    for ob in scene.obstacles:
+        for i, (shape, T) in enumerate(ob.convex_parts()):
+            name = ob.name if i == 0 else f"{ob.name}#{i}"
+            # curved primitives by circumscribed hulls: FCL's polytope distances are exact
+            out.append(Obstacle(name, np.asarray(shape.hull_vertices(), float), T, ob.name))
+    return tuple(out)
+
+
+def prepare_grasp(
+    grasp: Grasp, inflation: str = "swept", method: str | None = None
+) -> PreparedGrasp:
+    """Pose stage + margins stage for a grasp: the object ready to attach.
+
+    Args:
+        grasp: the held object.
+        inflation: ``none``, ``padding`` or ``swept``.
+        method: pose-bound method (default: the sensing scenario's, else ``"rigorous"``).
+
+    Raises:
+        InconsistentDataError: contradicting sensing data.
+        UnboundedError: the sensing leaves a pose direction free (no finite inflation).
+    """
+    from safeplan.planning import AttachedObject
+
+    pb = compute_pose_bounds(
+        grasp.scenario, length_scale=float(grasp.shape.radius_m), method=method
+    )
+    model = MarginModel.build(pb.polytope, grasp.shape, pb.nominal.rotation)
+    geo = inflate(model, inflation)
+    attached = AttachedObject(
+        grasp.link,
+        pb.nominal.homogeneous(),
+        [np.asarray(p.hull_vertices(), float) for p in geo.pieces],
+        touching=grasp.touching,
+    )
+    return PreparedGrasp(pb, model, geo, attached)
+
+
+def run_task(
+    task: Task,
+    inflation: str | None = None,
+    edge_checking: str = "certified",
+    time_limit_s: float | None = None,
+    seed: int | None = None,
+    method: str | None = None,
+) -> TaskRun:
+    """Plan ``task`` (optionally overriding its inflation mode, time limit, seed or method)."""
+    from safeplan.planning import SafetyChecker, plan
+
+    mode = inflation or task.inflation
+    method = method or task.method
+    grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
+    checker = SafetyChecker(
+        task.robot, scene_obstacles(task.scene), grasp.attached if grasp else None
+    )
+    result = plan(
+        checker,
+        task.start,
+        task.goal,
+        planner=task.planner,
+        time_limit_s=time_limit_s or task.time_limit_s,
+        seed=seed if seed is not None else task.seed,
+        simplify=task.simplify,
+        edge_checking=edge_checking,
+    )
+    return TaskRun(task, result, grasp, checker, mode)
