@@ -28,197 +28,24 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
 from safeplan.evaluation.fanout import run_tasks
 from safeplan.evaluation.mbm import (
     FAMILIES,
     MODES,
     OBJECTS,
     SENSOR_POSITION_ERROR_M,
-    SIMPLIFY_TIME_S,
     VAMP_VERSION,
     discover_problems,
     fetch_problems,
+    markdown_report,
     mbm_trial,
+    plot_summary,
     summarise,
     trial_params,
 )
 
 QUICK_FAMILIES = ("bookshelf_small", "table_pick")
 DEFAULT_CACHE = Path("~/.cache/safeplan/mbm")
-
-
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f} %"
-
-
-def _mm(x) -> str:
-    return "-" if x is None else f"{x:.2f}"
-
-
-def _sec(x) -> str:
-    return "-" if x is None else f"{x:.2f}"
-
-
-def _markdown(summary: dict, meta: dict) -> str:
-    rows = summary["rows"]
-    n_poses = meta["poses"]
-    lines = [
-        "# MotionBenchMaker with a held object",
-        "",
-        f"Produced by `{meta['command']}`: {meta['problems_per_family']} problem(s) per family "
-        f"({meta['problems']} in all), RRTConnect, {meta['time_limit_s']:g} s per plan, "
-        f"held {meta['object']}, contacts with {meta['sensor_position_error_mm']:g} mm / "
-        f"{meta['sensor_tilt_error_deg']:g} deg bounds; {n_poses} true poses sampled per plan "
-        f"from the exact consistent set; {meta['seconds']:.0f} s with {meta['fanout']}.",
-        "",
-        f"Versions: {', '.join(f'{k} {v}' for k, v in meta['versions'].items())}; "
-        f"Python {meta['python']}; {meta['machine']}."
-        + (
-            f" Source: commit {meta['git']['commit']}"
-            + (
-                f" with local changes to {', '.join(meta['git']['modified'])}"
-                if meta["git"]["modified"]
-                else ""
-            )
-            + "."
-            if meta.get("git")
-            else ""
-        ),
-        "",
-        "Usable: problems whose start and goal are valid for the robot alone (grasped "
-        "target removed); rates are over those. Success: exact path within the time limit. "
-        "Times: OMPL solve time of the solved runs. P(collide): mean over solved plans of "
-        "the fraction of sampled true poses for which the exact object hits the scene "
-        "somewhere along a dense interpolation of the path. Any pose: plans for which at "
-        f"least one of the {n_poses} sampled poses collides; depth: median over those plans "
-        "of the deepest penetration. Invalid s/g: the held (inflated) object makes the start "
-        "or goal invalid.",
-        "",
-    ]
-    pad = summary.get("padding_mm")
-    if pad:
-        lines += [
-            f"The `padding` mode's uniform margin: median {pad['median']:.2f} mm "
-            f"(from {pad['min']:.2f} to {pad['max']:.2f} mm over the problems).",
-            "",
-        ]
-    if summary.get("slow_trials") is not None:
-        lines += [
-            "Trials whose solve took more than half the time limit, or whose shortcutting "
-            f"more than half of its {SIMPLIFY_TIME_S:g} s budget: {summary['slow_trials']} of "
-            f"{summary['trials']} (their outcome can depend on the machine's speed; the others "
-            "are reproducible from their seeds).",
-            "",
-        ]
-    errors = sum(r["errors"] for r in rows if r["family"] == "all")
-    if errors:
-        lines += [f"Trials safeplan refused to plan (status `error`, see mbm.json): {errors}.", ""]
-    lines += [
-        "## Inflation modes (certified edges)",
-        "",
-        "| family | mode | usable | success | median t [s] | p90 t [s] | P(collide) "
-        "| plans colliding (any pose) | depth [mm] | generator's true pose collides "
-        "| invalid s/g |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        if r["mode"] == "discrete":
-            continue
-        fam = f"**{r['family']}**" if r["family"] == "all" else r["family"]
-        lines.append(
-            f"| {fam} | {r['mode']} | {r['usable']}/{r['problems']} "
-            f"| {_pct(r['success_rate'])} ({r['solved']}/{r['usable']}) "
-            f"| {_sec(r['planning_time_median_s'])} | {_sec(r['planning_time_p90_s'])} "
-            f"| {_pct(r['collision_rate_sampled_pose'])} | {_pct(r['plans_colliding_any_pose'])} "
-            f"| {_mm(r['recheck_depth_median_mm'])} "
-            f"| {_pct(r['plans_colliding_true_pose'])} | {r['invalid_start_goal']} |"
-        )
-    lines += [
-        "",
-        "## Certified vs discrete edges (`none` inflation)",
-        "",
-        "Discrete: OMPL's default motion validator (resolution 0.01 of the space extent), "
-        "the path as OMPL returns it after shortcutting. Dense re-check: the planning model "
-        "(robot links, self-collision pairs, nominal object) at configurations no more than "
-        f"{meta['dense_step_rad']:g} rad apart in any joint; robot / object hit: colliding "
-        "plans in which a robot link / the object is in an overlapping pair; depth: deepest "
-        "penetration per colliding plan. Certifier rejects: the returned path fails "
-        "safeplan's certified edge check.",
-        "",
-        "| family | edges | solved | dense re-check collides | robot / object hit "
-        "| depth median / max [mm] | certifier rejects | median solve [s] "
-        "| median solve + shortcut [s] | median edge checks |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        if r["mode"] not in ("none", "discrete"):
-            continue
-        edges = "discrete" if r["mode"] == "discrete" else "certified"
-        fam = f"**{r['family']}**" if r["family"] == "all" else r["family"]
-        lines.append(
-            f"| {fam} | {edges} | {r['solved']}/{r['usable']} | {_pct(r['dense_collides'])} "
-            f"| {r['dense_robot_collides']} / {r['dense_object_collides']} "
-            f"| {_mm(r['dense_depth_median_mm'])} / {_mm(r['dense_depth_max_mm'])} "
-            f"| {r['certifier_rejects']} | {_sec(r['planning_time_median_s'])} "
-            f"| {_sec(r['solve_simplify_time_median_s'])} "
-            f"| {r['motion_checks_median'] if r['motion_checks_median'] is not None else '-'} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-def _plot(summary: dict, out: Path) -> list[str]:
-    from safeplan.adapters.matplotlib_ import pyplot
-
-    plt = pyplot("plot")
-    if plt is None:
-        return []
-    fams = [*summary["families"], "all"]
-    cell = {(r["family"], r["mode"]): r for r in summary["rows"]}
-    inflation = ("none", "padding", "swept")
-    panels = [
-        ("success_rate", "success [%]", "success within the time limit", inflation),
-        (
-            "collision_rate_sampled_pose",
-            "P(collide) [%]",
-            "collision, sampled true pose",
-            inflation,
-        ),
-        (
-            "dense_collides",
-            "paths colliding [%]",
-            "dense re-check of the plan",
-            ("none", "discrete"),
-        ),
-    ]
-    fig, axes = plt.subplots(1, len(panels), figsize=(15, 4.0))
-    x = np.arange(len(fams))
-    for ax, (key, label, title, wanted) in zip(axes, panels, strict=True):
-        modes = [m for m in wanted if m in summary["modes"]]
-        w = 0.8 / max(len(modes), 1)
-        top = 1.0
-        for j, m in enumerate(modes):
-            vals = [cell.get((f, m), {}).get(key) for f in fams]
-            heights = [100 * v if v is not None else 0.0 for v in vals]
-            top = max(top, *heights)
-            ax.bar(
-                x + (j - (len(modes) - 1) / 2) * w,
-                heights,
-                w,
-                label="none, certified edges" if (m == "none" and key == "dense_collides") else m,
-            )
-        ax.set_xticks(x, fams, rotation=35, ha="right", fontsize=8)
-        ax.set_ylabel(label)
-        ax.set_title(title, fontsize=10)
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize=7, loc="upper left", framealpha=0.9, ncol=len(modes))
-        ax.set_ylim(0, 1.25 * top)  # room for the legend
-    fig.tight_layout()
-    f = out / "mbm.png"
-    fig.savefig(f, dpi=110)
-    plt.close(fig)
-    return [f.name]
 
 
 def _versions() -> dict:
@@ -262,9 +89,9 @@ def _render_again(path: Path, out: Path) -> int:
     if out.resolve() == path.parent.resolve():
         doc["summary"] = summary
         path.write_text(json.dumps(doc, indent=1))
-    md = _markdown(summary, doc["meta"])
+    md = markdown_report(summary, doc["meta"])
     (out / "mbm.md").write_text(md)
-    plots = _plot(summary, out)
+    plots = plot_summary(summary, out)
     print(md)
     print(f"re-rendered {out}/mbm.md {' '.join(plots)} from {path}")
     return 0
@@ -364,9 +191,9 @@ def main(argv=None) -> int:
     (out / "mbm.json").write_text(
         json.dumps({"meta": meta, "summary": summary, "trials": results}, indent=1)
     )
-    md = _markdown(summary, meta)
+    md = markdown_report(summary, meta)
     (out / "mbm.md").write_text(md)
-    plots = _plot(summary, out)
+    plots = plot_summary(summary, out)
     print(md)
     print(f"wrote {out}/mbm.json, mbm.md {' '.join(plots)}")
     return 0

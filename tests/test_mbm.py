@@ -1,4 +1,4 @@
-"""MotionBenchMaker evaluation: discovery, download cache, held object, trials, the script.
+"""MotionBenchMaker evaluation: discovery, download cache, held object, trials, summary, script.
 
 The planning trials run on a tiny synthetic fixture in the MotionBenchMaker layout
 (tests/data/mbm: two families, three problems; a table and the can each goal grasps),
@@ -20,19 +20,18 @@ import pytest
 
 from safeplan.errors import InvalidInputError, SafeplanError
 from safeplan.evaluation import mbm
-from safeplan.evaluation.mbm import (
+from safeplan.evaluation.mbm import dataset
+from safeplan.evaluation.mbm.dataset import VAMP_VERSION, fetch_problems
+from safeplan.evaluation.mbm.held import HELD_LINK, held_object
+from safeplan.evaluation.mbm.problems import (
     FAMILIES,
-    HELD_LINK,
     MODES,
-    VAMP_VERSION,
     discover_problems,
-    fetch_problems,
-    held_object,
-    mbm_trial,
     problem_seed,
-    summarise,
     trial_params,
 )
+from safeplan.evaluation.mbm.summary import markdown_report, summarise
+from safeplan.evaluation.mbm.trial import SIMPLIFY_TIME_S, mbm_trial
 
 FIXTURE = Path(__file__).parent / "data" / "mbm"
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,6 +58,20 @@ def _untimed(r: dict) -> dict:
         if k in out:
             out[k] = {a: b for a, b in out[k].items() if a != "time_s"}
     return out
+
+
+def test_package_names_resolve():
+    for name in mbm.__all__:
+        assert getattr(mbm, name) is not None, name
+
+
+def test_simplify_budget_is_plans_default():
+    """Every mode shortcuts with plan()'s default budget, which the summary's slow count uses."""
+    import inspect
+
+    from safeplan.planning.planner import plan
+
+    assert inspect.signature(plan).parameters["simplify_time_s"].default == SIMPLIFY_TIME_S
 
 
 # ---------------------------------------------------------------------- discovery
@@ -122,7 +135,7 @@ def test_fetch_unpacks_a_cached_sdist_without_downloading(tmp_path, monkeypatch)
     def no_download(cache):
         raise AssertionError("must not download when the sdist is cached")
 
-    monkeypatch.setattr(mbm, "_pip_download", no_download)
+    monkeypatch.setattr(dataset, "_pip_download", no_download)
     cache = tmp_path / "cache"
     cache.mkdir()
     _fake_sdist(cache)
@@ -139,7 +152,7 @@ def test_fetch_reports_a_failed_download(tmp_path, monkeypatch):
         stdout = ""
         stderr = "ERROR: Could not find a version that satisfies the requirement"
 
-    monkeypatch.setattr(mbm.subprocess, "run", lambda *a, **k: Failed())
+    monkeypatch.setattr(dataset.subprocess, "run", lambda *a, **k: Failed())
     with pytest.raises(SafeplanError, match=r"downloading the vamp-planner.*--problems-dir"):
         fetch_problems(tmp_path / "empty")
 
@@ -232,7 +245,8 @@ def test_trial_reports_an_unusable_problem(tmp_path):
     (d / "request0001.yaml").write_text(text.replace("position: -2.0}", "position: -0.03}"))
     (p,) = trial_params(discover_problems(tmp_path), ["discrete"], time_limit_s=1.0)
     r = mbm_trial(p)
-    assert not r["usable"] and r["status"] == "invalid_goal" and "panda_joint4" in r["message"]
+    assert not r["usable"] and r["status"] == "invalid_goal"
+    assert r["message"].startswith("goal: joint 'panda_joint4'")  # plan()'s own message
     assert "recheck" not in r
 
 
@@ -251,7 +265,7 @@ def test_trial_reports_a_refused_problem_as_an_error(monkeypatch):
     def refuse(*args, **kwargs):
         raise InconsistentDataError("the sensed faces contradict each other")
 
-    monkeypatch.setattr("safeplan.planning.task.run_task", refuse)
+    monkeypatch.setattr("safeplan.pipeline.run_task", refuse)
     (p,) = trial_params(discover_problems(FIXTURE)[:1], ["none"], 1.0)
     r = mbm_trial(p)
     assert r["status"] == "error" and not r["solved"] and "contradict" in r["message"]
@@ -329,6 +343,14 @@ def test_summarise_rates_and_times():
     d = rows[("all", "discrete")]
     assert d["dense_collides"] == 1.0 and d["dense_robot_collides"] == 1
     assert d["certifier_rejects"] == 1 and d["dense_depth_max_mm"] == pytest.approx(2.0)
+
+
+def test_the_published_tables_rerender_from_their_trials():
+    """docs/evaluation/*/mbm.md is exactly what the summary of its mbm.json renders."""
+    for folder in (ROOT / "docs" / "evaluation", ROOT / "docs" / "evaluation" / "mbm_5mm"):
+        doc = json.loads((folder / "mbm.json").read_text())
+        summary = summarise(doc["trials"], doc["meta"]["time_limit_s"])
+        assert markdown_report(summary, doc["meta"]) == (folder / "mbm.md").read_text()
 
 
 # ---------------------------------------------------------------------- the script
