@@ -10,7 +10,7 @@ import numpy as np
 from safeplan.collision import scene_from_dict
 from safeplan.collision.clearance import check_clearance
 from safeplan.io.scenario import scenario_from_dict
-from safeplan.margins.margin import MarginModel
+from safeplan.margins import MarginModel
 from safeplan.pose import compute_pose_bounds
 from safeplan.pose.charts import Pose
 from safeplan.pose.synthetic import box_features

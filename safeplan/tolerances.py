@@ -67,7 +67,7 @@ class Tolerances:
         max_name_chars: longest feature name (names appear in messages).
         max_swept_object_vertices: hull vertices of the object above which its swept
             hull is built from a containing polytope of half as many supporting planes
-            (``margins.margin.circumscribed_vertices``; conservative, 0.16 % of the
+            (``margins.directional.circumscribed_vertices``; conservative, 0.16 % of the
             radius looser on a sphere): the swept cloud has one point per object vertex
             and pose-polytope vertex.
         max_mesh_vertices: most vertices of one mesh.

@@ -324,7 +324,7 @@ def test_check_refuses_a_plate_just_beyond_the_first_order_margin(err_mm):
 def test_check_refuses_a_rod_whose_exact_pose_reaches_past_the_first_order_margin():
     # a 0.6 m rod at the default 1 mm / 0.5 deg: long parts amplify the rotation terms
     from safeplan.adapters import fcl_
-    from safeplan.margins.margin import fibonacci_directions
+    from safeplan.margins import fibonacci_directions
 
     size = np.array([0.6, 0.02, 0.02])
     shape = BoxShape(tuple(size))

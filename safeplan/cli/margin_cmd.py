@@ -19,6 +19,7 @@ from safeplan.cli.output import (
     print_json,
 )
 from safeplan.errors import InvalidInputError, UnboundedError
+from safeplan.margins import METHODS
 
 __all__ = ["SPHERE_DIRECTIONS", "add_arguments", "load_margin_model", "run"]
 
@@ -49,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
     parser.add_argument(
         "--support",
-        choices=("auto", "vertices", "lp"),
+        choices=METHODS,
         default="auto",
         help="polytope vertices or LPs (default: vertices unless the polytope is large)",
     )
@@ -119,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
         pad, pad_note = None, str(exc)
     if args.json:
         out = {
-            "directions": report.as_dicts(),
+            "directions": report.as_dict()["directions"],
             "padding_m": None if pad is None else float(pad.padding_m),
             "padding_exact": None if pad is None else bool(pad.exact),
             "method": model.method,

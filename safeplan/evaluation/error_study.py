@@ -266,7 +266,7 @@ def error_trial(p: dict) -> dict:
 
 def _measure(p: dict, out: dict, notes: list[str]) -> None:
     """The measurements of :func:`error_trial`, added to ``out``."""
-    from safeplan.margins.margin import MarginModel, fibonacci_directions
+    from safeplan.margins import MarginModel, fibonacci_directions
 
     rng, shape, true, feats = _features(p)
     pb = compute_pose_bounds(feats, length_scale=float(shape.radius_m), method="rigorous")

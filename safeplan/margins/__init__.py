@@ -1,20 +1,13 @@
 """Margins and inflated geometry: how far the object can reach anywhere in its pose polytope.
 
-Second stage after the pose core: :mod:`safeplan.margins.margin` (directional
-margins, padding) and :mod:`safeplan.margins.inflate` (swept hull, inflation modes
+Second stage after the pose core: :mod:`safeplan.margins.directional` (directional
+margins, padding) and :mod:`safeplan.margins.inflation` (swept hull, inflation modes
 giving FCL geometry in the object frame). Theory: docs/margins.md.
 """
 
 from __future__ import annotations
 
-from safeplan.margins.inflate import (
-    INFLATION_MODES,
-    InflatedGeometry,
-    SweptHull,
-    inflate,
-    swept_hull,
-)
-from safeplan.margins.margin import (
+from safeplan.margins.directional import (
     METHODS,
     MarginModel,
     MarginReport,
@@ -24,6 +17,13 @@ from safeplan.margins.margin import (
     margin,
     padding,
     unit_directions,
+)
+from safeplan.margins.inflation import (
+    INFLATION_MODES,
+    InflatedGeometry,
+    SweptHull,
+    inflate,
+    swept_hull,
 )
 
 __all__ = [

@@ -142,17 +142,25 @@ class MarginReport:
     remainder_m: float
     method: str
 
-    def as_dicts(self) -> list[dict]:
-        """One ``{"direction", "margin_m", "linear_m", "remainder_m"}`` dict per direction."""
-        return [
-            {
-                "direction": [float(v) for v in d],
-                "margin_m": float(m),
-                "linear_m": float(lin),
-                "remainder_m": float(self.remainder_m),
-            }
-            for d, m, lin in zip(self.directions, self.margin_m, self.linear_m, strict=True)
-        ]
+    def as_dict(self) -> dict:
+        """The report as a JSON-ready dict: ``method``, ``remainder_m`` and ``directions``.
+
+        ``directions`` holds one ``{"direction", "margin_m", "linear_m", "remainder_m"}``
+        dict per direction.
+        """
+        return {
+            "method": self.method,
+            "remainder_m": float(self.remainder_m),
+            "directions": [
+                {
+                    "direction": [float(v) for v in d],
+                    "margin_m": float(m),
+                    "linear_m": float(lin),
+                    "remainder_m": float(self.remainder_m),
+                }
+                for d, m, lin in zip(self.directions, self.margin_m, self.linear_m, strict=True)
+            ],
+        }
 
 
 @dataclass(frozen=True)
@@ -434,8 +442,10 @@ def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
     # the support along each facet normal (exact, not the rounded plane)
     h_f = np.max(P @ N_f.T, axis=0)
     U = fibonacci_directions(k - len(best))
-    h_u = np.max(P @ U.T, axis=0) if len(P) * len(U) <= 4 * _CLOUD_CHUNK else np.array(
-        [float(np.max(P @ u)) for u in U]
+    h_u = (
+        np.max(P @ U.T, axis=0)
+        if len(P) * len(U) <= 4 * _CLOUD_CHUNK
+        else np.array([float(np.max(P @ u)) for u in U])
     )
     N = np.vstack([N_f, U])
     h = np.concatenate([h_f, h_u]) + TOL.lp_feasibility * scale  # rounding must not cut

@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError
 from safeplan.geometry.shapes import Mesh, Shape, minkowski_ball
-from safeplan.margins.margin import (
+from safeplan.margins.directional import (
     MarginModel,
     _hull_points,
     _linear_support_lp,
@@ -130,7 +130,7 @@ def _swept_by_halfspaces(model: MarginModel, r: np.ndarray, rem: float) -> np.nd
     from scipy.spatial import HalfspaceIntersection
 
     if not model.polytope.bounded:
-        from safeplan.margins.margin import _unbounded
+        from safeplan.margins.directional import _unbounded
 
         raise _unbounded("the swept hull", model.polytope)
     U = np.vstack([np.eye(3), -np.eye(3), fibonacci_directions(_LP_HULL_DIRECTIONS)])

@@ -187,7 +187,7 @@ def test_margin_report_fields():
     assert rep.directions.tolist() == [[0.0, 0.0, 1.0]]
     assert rep.margin_m[0] == pytest.approx(rep.linear_m[0] + rep.remainder_m)
     assert rep.remainder_m == pytest.approx(0.5 * model.w_max_rad**2 * np.sqrt(3) * 0.05)
-    (d,) = rep.as_dicts()
+    (d,) = rep.as_dict()["directions"]
     assert set(d) == {"direction", "margin_m", "linear_m", "remainder_m"}
 
 
@@ -212,7 +212,7 @@ def test_many_rows_use_lp(monkeypatch):
     from safeplan.tolerances import TOL
 
     poly = importlib.import_module("safeplan.pose.polytope")
-    mm = importlib.import_module("safeplan.margins.margin")
+    mm = importlib.import_module("safeplan.margins.directional")
     small = dataclasses.replace(TOL, max_vertex_rows=40)
     monkeypatch.setattr(poly, "TOL", small)
     monkeypatch.setattr(mm, "TOL", small)
@@ -309,7 +309,7 @@ def test_scenario_mesh_object():
 
 
 def test_huge_directions_are_normalised_without_overflow():
-    from safeplan.margins.margin import unit_directions
+    from safeplan.margins.directional import unit_directions
 
     D = unit_directions([[1e200, 0, 0], [1e308, 1e308, 0], [0, 0, -3.0]])
     assert np.allclose(D, [[1, 0, 0], [2**-0.5, 2**-0.5, 0], [0, 0, -1]])
@@ -319,7 +319,7 @@ def test_circumscribed_vertices_contain_the_hull_and_stay_close():
     import trimesh
     from scipy.spatial import ConvexHull
 
-    from safeplan.margins.margin import circumscribed_vertices
+    from safeplan.margins.directional import circumscribed_vertices
 
     rng = np.random.default_rng(3)
     box = trimesh.creation.box((0.3, 0.1, 0.02)).subdivide().subdivide().subdivide()
@@ -347,7 +347,7 @@ def test_large_mesh_margins_are_conservative_and_close(monkeypatch):
 
     from safeplan.tolerances import TOL
 
-    mm = sys.modules["safeplan.margins.margin"]
+    mm = sys.modules["safeplan.margins.directional"]
 
     ball = Mesh.from_points(trimesh.creation.icosphere(subdivisions=4, radius=0.08).vertices)
     P = random_polytope(np.random.default_rng(5))
