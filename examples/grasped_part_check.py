@@ -7,13 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from safeplan.collision import scene_from_dict
-from safeplan.collision.clearance import check_clearance
-from safeplan.io.scenario import scenario_from_dict
+from safeplan.collision import check_clearance, scene_from_dict
+from safeplan.io import scenario_from_dict
 from safeplan.margins import MarginModel
-from safeplan.pose import compute_pose_bounds
-from safeplan.pose.charts import Pose
-from safeplan.pose.synthetic import box_features
+from safeplan.pose import Pose, box_features, compute_pose_bounds
 
 # 1. a box (20 x 10 x 6 cm) lying on a table, touched at three faces and a corner
 rng = np.random.default_rng(4)

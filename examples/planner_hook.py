@@ -3,14 +3,17 @@
 Run from the repository root:  python examples/planner_hook.py
 """
 
+from importlib import resources
+from pathlib import Path
+
 import numpy as np
 
-from safeplan.cli.demo_cmd import demo_task_path
 from safeplan.io import load_task
 from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
-from safeplan.planning.hook import SafetyChecker
+from safeplan.planning import SafetyChecker
 
-task = load_task(demo_task_path())  # arm6, table + shelf, box known from 6 contacts
+# the shipped demo: arm6, table + shelf, a box known from 6 contacts
+task = load_task(Path(str(resources.files("safeplan") / "data" / "demo" / "task.yaml")))
 grasp = prepare_grasp(task.grasp, "swept")  # pose bounds -> margins -> swept hull
 checker = SafetyChecker(task.robot, scene_obstacles(task.scene), grasp.attached)
 

@@ -61,7 +61,7 @@ class TaskRun:
     checker: object
     inflation: str
 
-    def to_json(self) -> dict:
+    def as_dict(self) -> dict:
         """The ``safeplan plan --json`` document."""
         r = self.result
         doc = {

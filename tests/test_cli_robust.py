@@ -195,22 +195,29 @@ def test_json_text_is_strict_and_keeps_non_finite_numbers():
     assert float(back["a"]) == math.inf and math.isnan(float(back["b"][1]))
 
 
-@pytest.mark.parametrize("dest", ["file", "-"])
+@pytest.mark.parametrize("dest", ["file", "-", "flag", "json-out"])
 def test_plan_json_with_infinite_clearance(capsys, tmp_path, monkeypatch, dest):
     from safeplan.pipeline import TaskRun
 
-    to_json = TaskRun.to_json
+    as_dict = TaskRun.as_dict
 
     def with_inf(self):
-        return {**to_json(self), "min_clearance_m": math.inf, "padding_m": math.nan}
+        return {**as_dict(self), "min_clearance_m": math.inf, "padding_m": math.nan}
 
-    monkeypatch.setattr(TaskRun, "to_json", with_inf)
+    monkeypatch.setattr(TaskRun, "as_dict", with_inf)
     out = tmp_path / "plan.json"
-    code = main(["plan", str(TASK), "--json", str(out) if dest == "file" else "-"])
+    json_args = {
+        "file": ["--json", str(out)],
+        "-": ["--json", "-"],
+        "flag": ["--json"],  # the flag form: the document on stdout
+        "json-out": ["--json-out", str(out)],
+    }[dest]
+    code = main(["plan", str(TASK), *json_args])
     captured = capsys.readouterr()
     assert code == EXIT_OK, captured.err
     assert captured.err == ""
-    doc = strict_json(out.read_text() if dest == "file" else captured.out)
+    to_file = dest in ("file", "json-out")
+    doc = strict_json(out.read_text() if to_file else captured.out)
     assert doc["min_clearance_m"] == "Infinity" and doc["padding_m"] == "NaN"
 
 

@@ -1,4 +1,4 @@
-"""Every command line and dotted Python name in the README and the docs works as written."""
+"""Every command line, dotted Python name and import in the README, docs and examples works."""
 
 from __future__ import annotations
 
@@ -64,3 +64,22 @@ def test_documented_python_names_resolve(doc, name):
                 pass
         assert hasattr(obj, part), f"{doc}: `{name}` does not resolve at {part!r}"
         obj = getattr(obj, part)
+
+
+def _documented_imports() -> list[tuple[str, str, str]]:
+    """(file, module, name) of every ``from safeplan... import name`` in the docs and examples."""
+    files = [*DOCS, *sorted((ROOT / "examples").glob("*.py"))]
+    out = set()
+    pattern = re.compile(r"^\s*from (safeplan(?:\.\w+)*) import \(?([\w, \n]+)\)?", re.M)
+    for f in files:
+        for module, names in pattern.findall(f.read_text()):
+            for name in names.replace("\n", " ").split(","):
+                if name.strip():
+                    out.add((f.relative_to(ROOT).as_posix(), module, name.strip().split()[0]))
+    return sorted(out)
+
+
+@pytest.mark.parametrize(("file", "module", "name"), _documented_imports())
+def test_documented_imports_resolve(file, module, name):
+    mod = importlib.import_module(module)
+    assert hasattr(mod, name), f"{file}: from {module} import {name} fails"

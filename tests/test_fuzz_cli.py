@@ -253,12 +253,14 @@ def garbage_argv(draw, tree: Path, command: str) -> list[str]:
         argv.append(flag)
         if nargs == 0:
             continue
-        count = {None: 1, "+": draw(st.integers(1, 3))}.get(nargs, nargs)
+        count = {None: 1, "?": draw(st.integers(0, 1)), "+": draw(st.integers(1, 3))}.get(
+            nargs, nargs
+        )
         count = draw(st.sampled_from([count, count, 0, count + 1]))  # sometimes wrong
         for _ in range(count):
             if choices and draw(st.booleans()):
                 argv.append(draw(st.sampled_from(list(choices))))
-            elif flag in ("--json", "--png") and command in ("plan", "demo"):
+            elif flag in ("--json", "--json-out", "--png") and command in ("plan", "demo"):
                 argv.append(draw(out_name))
             else:
                 argv.append(draw(value))

@@ -9,9 +9,10 @@ from safeplan.cli.output import (
     add_method_argument,
     format_pose_bounds,
     method_of,
-    pose_bounds_json,
     print_json,
 )
+from safeplan.pose.charts import CHARTS
+from safeplan.pose.nominal import NOMINAL_METHODS
 
 __all__ = ["add_arguments", "run"]
 
@@ -20,11 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register ``bounds`` arguments."""
     parser.add_argument("scenario", help="scenario file (JSON or YAML)")
     parser.add_argument("--json", action="store_true", help="print machine-readable JSON")
+    parser.add_argument("--chart", choices=CHARTS, help="override the scenario's chart")
     parser.add_argument(
-        "--chart", choices=("local", "euler_zyz", "se2"), help="override the scenario's chart"
-    )
-    parser.add_argument(
-        "--nominal", choices=("wahba", "appendix3"), help="override the nominal-pose method"
+        "--nominal", choices=NOMINAL_METHODS, help="override the nominal-pose method"
     )
     add_method_argument(parser)
 
@@ -38,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     scen = load_scenario(args.scenario)
     pb = compute_pose_bounds(scen, chart=args.chart, nominal=args.nominal, method=method_of(args))
     if args.json:
-        print_json(pose_bounds_json(pb))
+        print_json(pb.as_dict())
     else:
         print(format_pose_bounds(pb))
     P = pb.polytope

@@ -41,7 +41,6 @@ __all__ = [
     "json_text",
     "method_of",
     "one_line",
-    "pose_bounds_json",
     "print_json",
     "table_cell",
     "write_atomic",
@@ -317,9 +316,11 @@ def guarded_stdout() -> Iterator[StdoutGuard]:
 # ------------------------------------------------------------------------ documents
 def add_method_argument(parser) -> None:
     """Register ``--method rigorous|first-order`` (the pose-bound method) on ``parser``."""
+    from safeplan.pose.estimate import METHODS
+
     parser.add_argument(
         "--method",
-        choices=("rigorous", "first-order"),
+        choices=tuple(m.replace("_", "-") for m in METHODS),
         help="pose bounds: the guaranteed enclosure (default) or the report's first-order "
         "polytope (not guaranteed)",
     )
@@ -332,15 +333,8 @@ def method_of(args) -> str | None:
 
 
 def guarantee_json(P) -> dict:
-    """What a polytope guarantees, for JSON documents (trust region and per-row widening)."""
-    doc: dict = {"guarantee": P.guarantee}
-    if P.trust_region is not None:
-        doc["trust_region"] = {
-            "basis": P.trust_region.tolist(),
-            "half_widths": np.sum(np.abs(P.trust_region), axis=1).tolist(),
-        }
-        doc["widening"] = P.widening.tolist()
-    return doc
+    """What a polytope guarantees, for JSON documents (:meth:`PosePolytope.guarantee_dict`)."""
+    return P.guarantee_dict()
 
 
 def guarantee_line(P) -> str:
@@ -354,44 +348,6 @@ def guarantee_line(P) -> str:
         "pose bounds: guaranteed (every exactly consistent pose within the trust region "
         f"{describe_trust_region(P.trust_region, P.chart)}{free})"
     )
-
-
-def _finite_or_none(v: float) -> float | None:
-    return float(v) if np.isfinite(v) else None
-
-
-def pose_bounds_json(pb: PoseBounds) -> dict:
-    """The ``safeplan bounds --json`` document (SI units: metres, radians)."""
-    P = pb.polytope_in_chart
-    ext = pb.deviation_extents()
-    free = P.free_directions
-    return {
-        "nominal": {
-            "position": pb.nominal.position.tolist(),
-            "rotation": pb.nominal.rotation.tolist(),
-            "x": P.x_nominal.tolist(),
-        },
-        "chart": P.chart,
-        "axes": list(P.axis_names),
-        "extents": [[_finite_or_none(lo), _finite_or_none(hi)] for lo, hi in ext],
-        "bounded": bool(P.bounded),
-        "free_directions": free.tolist(),
-        "polytope": {
-            "A": P.A.tolist(),
-            "b": P.b.tolist(),
-            "rows": [
-                {"feature": r.feature, "variable": r.variable, "side": r.side} for r in P.rows
-            ],
-        },
-        "residuals": [
-            {"feature": i, "weighted": r.tolist(), "max_abs": float(np.max(np.abs(r)))}
-            for i, r in enumerate(pb.residuals())
-        ],
-        **guarantee_json(P),
-        "nominal_method": pb.nominal_result.method,
-        "length_scale_m": pb.length_scale_m,
-        "warnings": list(pb.warnings),
-    }
 
 
 def table_cell(value: float, width: int = 12) -> str:

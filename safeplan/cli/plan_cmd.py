@@ -16,6 +16,7 @@ from safeplan.cli.output import (
     write_atomic,
 )
 from safeplan.errors import InvalidInputError
+from safeplan.margins.inflation import INFLATION_MODES
 from safeplan.tolerances import TOL
 
 __all__ = ["MAX_SEED", "MAX_TIME_LIMIT_S", "add_arguments", "check_seed", "format_run", "run"]
@@ -29,12 +30,22 @@ MAX_TIME_LIMIT_S = TOL.max_time_limit_s
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Register ``plan`` arguments."""
     parser.add_argument("task", help="task file (YAML or JSON)")
-    parser.add_argument(
-        "--json", metavar="OUT", help="write the result as JSON to OUT ('-': stdout)"
+    out = parser.add_mutually_exclusive_group()
+    out.add_argument(
+        "--json",
+        nargs="?",
+        const="-",
+        metavar="OUT",
+        help="print the result as JSON instead of the report (with OUT: write the report "
+        "and the JSON to OUT; '-': stdout)",
     )
-    parser.add_argument(
-        "--inflation", choices=("none", "padding", "swept"), help="override the task's mode"
+    out.add_argument(
+        "--json-out",
+        dest="json",
+        metavar="FILE",
+        help="print the report and write the result as JSON to FILE",
     )
+    parser.add_argument("--inflation", choices=INFLATION_MODES, help="override the task's mode")
     parser.add_argument("--planner", help="override the task's OMPL planner")
     parser.add_argument(
         "--time-limit",
@@ -112,7 +123,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         method=method_of(args),
     )
-    doc = result.to_json()
+    doc = result.as_dict()
     if args.json == "-":
         print_json(doc, indent=1)
     else:

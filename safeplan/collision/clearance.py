@@ -25,8 +25,8 @@ from numpy.typing import ArrayLike
 from safeplan.collision.scene import Scene
 from safeplan.errors import InvalidInputError
 from safeplan.geometry.shapes import Shape
-from safeplan.margins.inflation import SweptHull, inflate, swept_hull
 from safeplan.margins.directional import MarginModel
+from safeplan.margins.inflation import SweptHull, inflate, swept_hull
 from safeplan.tolerances import TOL
 
 __all__ = ["STATUSES", "ClearanceReport", "ObstacleClearance", "check_clearance"]

@@ -4,6 +4,7 @@ from safeplan.pose.charts import Chart, Pose, make_chart
 from safeplan.pose.estimate import PoseBounds, compute_pose_bounds
 from safeplan.pose.features import Feature
 from safeplan.pose.polytope import PosePolytope, RowOrigin
+from safeplan.pose.synthetic import box_features
 
 __all__ = [
     "Chart",
@@ -12,6 +13,7 @@ __all__ = [
     "PoseBounds",
     "PosePolytope",
     "RowOrigin",
+    "box_features",
     "compute_pose_bounds",
     "make_chart",
 ]

@@ -181,6 +181,42 @@ class PoseBounds:
         P = self.polytope_in_chart
         return P.extents() - P.x_nominal[:, None]
 
+    def as_dict(self) -> dict:
+        """The ``safeplan bounds --json`` document (SI units: metres, radians; None: free)."""
+        P = self.polytope_in_chart
+        ext = self.deviation_extents()
+        return {
+            "nominal": {
+                "position": self.nominal.position.tolist(),
+                "rotation": self.nominal.rotation.tolist(),
+                "x": P.x_nominal.tolist(),
+            },
+            "chart": P.chart,
+            "axes": list(P.axis_names),
+            "extents": [[_finite_or_none(lo), _finite_or_none(hi)] for lo, hi in ext],
+            "bounded": bool(P.bounded),
+            "free_directions": P.free_directions.tolist(),
+            "polytope": {
+                "A": P.A.tolist(),
+                "b": P.b.tolist(),
+                "rows": [
+                    {"feature": r.feature, "variable": r.variable, "side": r.side} for r in P.rows
+                ],
+            },
+            "residuals": [
+                {"feature": i, "weighted": r.tolist(), "max_abs": float(np.max(np.abs(r)))}
+                for i, r in enumerate(self.residuals())
+            ],
+            **P.guarantee_dict(),
+            "nominal_method": self.nominal_result.method,
+            "length_scale_m": self.length_scale_m,
+            "warnings": list(self.warnings),
+        }
+
+
+def _finite_or_none(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
 
 def build_polytope(
     batches: Sequence[FeatureBatch], projected, chart: Chart, free: np.ndarray | None = None

@@ -135,6 +135,17 @@ class PosePolytope:
                 where="polytope",
             )
 
+    def guarantee_dict(self) -> dict:
+        """What the polytope guarantees, for JSON documents (trust region, per-row widening)."""
+        doc: dict = {"guarantee": self.guarantee}
+        if self.trust_region is not None:
+            doc["trust_region"] = {
+                "basis": self.trust_region.tolist(),
+                "half_widths": np.sum(np.abs(self.trust_region), axis=1).tolist(),
+            }
+            doc["widening"] = self.widening.tolist()
+        return doc
+
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_box(
