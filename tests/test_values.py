@@ -21,10 +21,13 @@ from safeplan.io.values import (
     Quantity,
     at_field,
     check_count,
+    check_keys,
     describe,
     read_direction,
     read_integer,
     read_number,
+    read_rotation,
+    read_transform,
     read_vector,
     unit_vector,
 )
@@ -299,3 +302,71 @@ def test_shape_constructors_store_floats():
 
 def test_number_constant_is_unlimited():
     assert NUMBER.accepts(1e308) and NUMBER.accepts(-1e308)
+
+
+def _rot_z(angle: float) -> np.ndarray:
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_read_rotation_and_transform_accept_rigid_motions():
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        w, x, y, z = q / np.linalg.norm(q)
+        R = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        np.testing.assert_array_equal(read_rotation(R.tolist(), "R"), R)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R, rng.normal(size=3)
+        out = read_transform(T, "T")
+        np.testing.assert_array_equal(out, T)
+        assert out is not T  # a fresh copy
+    # within the tolerance: a rotation written with 7 significant digits
+    assert read_rotation(np.round(_rot_z(0.3), 7), "R").shape == (3, 3)
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        (np.eye(3), r"T_world_object: expected a finite 4x4 transform, got shape \(3, 3\)"),
+        ([[1, 2], [3]], r"T_world_object: expected a finite 4x4 transform, got \[\[1, 2\]"),
+        ("eye", r"expected a finite 4x4 transform, got 'eye' \(a string\)"),
+        (np.diag([1.0, 1.0, 1.0, np.nan]), r"got NaN or infinite entries"),
+        (np.diag([2.0, 1.0, 1.0, 1.0]), r"the rotation part is not a rotation matrix: R\^T R"),
+        (np.diag([1.0, 1.0, 1.0 + 2e-6, 1.0]), r"differs from the identity by 4e-06"),
+        (np.diag([-1.0, 1.0, 1.0, 1.0]), r"determinant is -1, not \+1 \(a reflection\)"),
+        (np.vstack([np.eye(4)[:3], [1.0, 0, 0, 1]]), r"the last row must be 0 0 0 1"),
+        (np.diag([1.0, 1.0, 1.0, 1.0 + 1e-12]), r"the last row must be 0 0 0 1"),
+    ],
+)
+def test_read_transform_refuses(value, match):
+    with pytest.raises(InvalidInputError, match=match):
+        read_transform(value, "T_world_object")
+
+
+@pytest.mark.parametrize(
+    ("value", "match"),
+    [
+        (np.eye(4), r"R_nominal: expected a finite 3x3 matrix, got shape \(4, 4\)"),
+        (None, r"R_nominal: expected a finite 3x3 matrix, got shape \(\)"),
+        (2 * np.eye(3), r"R_nominal: the matrix is not a rotation matrix"),
+        (-np.eye(3), r"a reflection"),
+    ],
+)
+def test_read_rotation_refuses(value, match):
+    with pytest.raises(InvalidInputError, match=match):
+        read_rotation(value, "R_nominal")
+
+
+def test_check_keys_names_the_first_unknown_key():
+    check_keys({"a": 1}, ("a", "b"), "scene")
+    with pytest.raises(InvalidInputError, match=r'^scene: unknown field "c" \(accepted: a, b\)$'):
+        check_keys({"a": 1, "c": 2, "d": 3}, ("a", "b"), "scene")
+    with pytest.raises(InvalidInputError, match=r'^unknown key "q" \(accepted: x, y\)$'):
+        check_keys({"q": 1}, ["x", "y"], None, noun="key")

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike
 from safeplan.collision.scene import Scene
 from safeplan.errors import InvalidInputError
 from safeplan.geometry.shapes import Shape
+from safeplan.io.values import read_transform
 from safeplan.margins.directional import MarginModel
 from safeplan.margins.inflation import SweptHull, inflate, swept_hull
 from safeplan.tolerances import TOL
@@ -118,18 +119,6 @@ class ClearanceReport:
             "status": self.status,
             "obstacles": [o.as_dict() for o in self.obstacles],
         }
-
-
-def _transform(T: ArrayLike, where: str) -> np.ndarray:
-    T = np.array(T, dtype=float)
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise InvalidInputError(f"expected a finite 4x4 transform, got shape {T.shape}", where)
-    R = T[:3, :3]
-    if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
-        raise InvalidInputError("the rotation part is not a rotation matrix", where)
-    if np.any(T[3] != (0.0, 0.0, 0.0, 1.0)):
-        raise InvalidInputError(f"the last row must be 0 0 0 1, got {T[3].tolist()}", where)
-    return T
 
 
 def _support_world(shape: Shape, T: np.ndarray, N: np.ndarray) -> np.ndarray:
@@ -229,7 +218,7 @@ def check_clearance(
             f"expected a Scene (safeplan.collision.load_scene), got {type(scene).__name__}",
             "check_clearance(scene)",
         )
-    T_obj = _transform(T_world_object, "T_world_object")
+    T_obj = read_transform(T_world_object, "T_world_object")
     # reference frame rotation: R_world_obj = R_world_ref R_nom
     R_ref_world = model.R_nominal @ T_obj[:3, :3].T
     shape = model.shape

@@ -12,7 +12,11 @@ and every shape constructor reads its numbers through this module, so they all a
 - each kind of quantity has a range (:class:`Quantity`, limits from
   :data:`safeplan.tolerances.TOL`): values that are finite but absurd (a box of
   ``1e300`` m, a point at ``1e300``) are refused before they reach FCL or LAPACK;
-- directions are normalised without overflow (``1e200 0 0`` is ``+x``).
+- directions are normalised without overflow (``1e200 0 0`` is ``+x``);
+- rotation matrices and 4x4 rigid transforms follow one rule
+  (:func:`read_rotation`, :func:`read_transform`);
+- a mapping's keys are checked against the accepted ones with one message
+  (:func:`check_keys`).
 
 Only :mod:`safeplan.errors` and :mod:`safeplan.tolerances` are imported, so every
 stage may use this module.
@@ -42,11 +46,14 @@ __all__ = [
     "Quantity",
     "at_field",
     "check_count",
+    "check_keys",
     "describe",
     "read_direction",
     "read_integer",
     "read_keyed_vector",
     "read_number",
+    "read_rotation",
+    "read_transform",
     "read_vector",
     "short_repr",
     "unit_vector",
@@ -385,3 +392,101 @@ def check_count(count: int, limit: int, where: str, what: str) -> None:
             f'{count} {what}; at most {limit} are accepted (docs/formats.md, "Numbers and limits")',
             where=where,
         )
+
+
+# ---------------------------------------------------------------------- keys
+def check_keys(
+    mapping: Mapping, accepted: tuple[str, ...] | list[str], where: str | None, noun: str = "field"
+) -> None:
+    """Refuse a key of ``mapping`` that is not in ``accepted``, naming the first one.
+
+    The message is ``unknown field "colour" (accepted: kind, point, normal)`` (``noun``
+    replaces ``field``, e.g. ``key`` for the entries of a ROS message).
+
+    Raises:
+        InvalidInputError: a key not in ``accepted``.
+    """
+    unknown = [k for k in mapping if k not in accepted]
+    if unknown:
+        raise InvalidInputError(
+            f'unknown {noun} "{unknown[0]}" (accepted: {", ".join(accepted)})', where=where
+        )
+
+
+# ---------------------------------------------------------------------- rotations
+def _matrix(value: Any, n: int, where: str, what: str) -> np.ndarray:
+    """A finite (n, n) float array (a fresh copy)."""
+    try:
+        M = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidInputError(
+            f"expected a finite {what}, got {describe(value)}", where=where
+        ) from None
+    if M.shape != (n, n):
+        raise InvalidInputError(f"expected a finite {what}, got shape {M.shape}", where=where)
+    if not np.all(np.isfinite(M)):
+        raise InvalidInputError(
+            f"expected a finite {what}, got NaN or infinite entries", where=where
+        )
+    return M
+
+
+def _check_rotation(R: np.ndarray, where: str, what: str) -> None:
+    deviation = float(np.max(np.abs(R.T @ R - np.eye(3))))
+    if deviation > TOL.rotation:
+        raise InvalidInputError(
+            f"{what} is not a rotation matrix: R^T R differs from the identity by "
+            f"{deviation:.3g} (at most {TOL.rotation:g} is accepted)",
+            where=where,
+        )
+    if np.linalg.det(R) <= 0.0:
+        raise InvalidInputError(
+            f"{what} is not a rotation matrix: its determinant is "
+            f"{np.linalg.det(R):.3g}, not +1 (a reflection)",
+            where=where,
+        )
+
+
+def read_rotation(value: Any, where: str) -> np.ndarray:
+    """A (3, 3) rotation matrix: finite, orthonormal, determinant +1.
+
+    The one rule for every rotation matrix safeplan is given: every entry of
+    ``R^T R - I`` is at most ``TOL.rotation`` (1e-6) in absolute value, and ``det R > 0``
+    (so, with the first condition, ``det R = 1`` to within about ``3 TOL.rotation``).
+    The matrix is returned as given (not re-orthonormalised).
+
+    Args:
+        value: the matrix (nested lists or an array).
+        where: its place, e.g. ``R_nominal``.
+
+    Raises:
+        InvalidInputError: not a finite 3x3 matrix, not orthonormal, or a reflection.
+    """
+    R = _matrix(value, 3, where, "3x3 matrix")
+    _check_rotation(R, where, "the matrix")
+    return R
+
+
+def read_transform(value: Any, where: str) -> np.ndarray:
+    """A (4, 4) rigid transform ``[[R, t], [0, 0, 0, 1]]``.
+
+    The rotation part follows :func:`read_rotation`'s rule; the translation must be
+    finite; the last row must be exactly ``0 0 0 1`` (a homogeneous transform built by
+    any means has it exactly, so anything else is a different kind of matrix).
+
+    Args:
+        value: the transform (nested lists or an array).
+        where: its place, e.g. ``T_world_object``.
+
+    Returns:
+        A fresh (4, 4) float array (the caller may freeze it).
+
+    Raises:
+        InvalidInputError: not a finite 4x4 matrix, a rotation part that is not a
+            rotation matrix, or a last row other than ``0 0 0 1``.
+    """
+    T = _matrix(value, 4, where, "4x4 transform")
+    _check_rotation(T[:3, :3], where, "the rotation part")
+    if np.any(T[3] != (0.0, 0.0, 0.0, 1.0)):
+        raise InvalidInputError(f"the last row must be 0 0 0 1, got {T[3].tolist()}", where=where)
+    return T

@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, UnboundedError
 from safeplan.geometry.shapes import Mesh, Shape
+from safeplan.io.values import read_rotation
 from safeplan.tolerances import TOL
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -361,12 +362,7 @@ def padding(
 def _rotation(R_nominal: ArrayLike | None) -> np.ndarray:
     if R_nominal is None:
         return np.eye(3)
-    R = np.array(R_nominal, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise InvalidInputError(f"R_nominal must be a finite 3x3 matrix, got {R.shape}")
-    if np.linalg.norm(R.T @ R - np.eye(3)) > np.sqrt(TOL.unit) or np.linalg.det(R) <= 0.0:
-        raise InvalidInputError("R_nominal must be a rotation matrix", where="R_nominal")
-    return R
+    return read_rotation(R_nominal, "R_nominal")
 
 
 def _abs_extents(polytope: PosePolytope) -> np.ndarray:

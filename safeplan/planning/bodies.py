@@ -26,6 +26,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from safeplan.adapters import fcl_
 from safeplan.errors import InvalidInputError
+from safeplan.io.values import read_transform
 from safeplan.tolerances import TOL
 
 __all__ = [
@@ -337,18 +338,7 @@ def _unit_sphere_polytope() -> np.ndarray:
 
 
 def _transform(T: ArrayLike, where: str) -> np.ndarray:
-    try:
-        T = np.array(T, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError("expected a 4x4 transform", where=where) from exc
-    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise InvalidInputError(
-            f"expected a finite 4x4 transform, got shape {T.shape}", where=where
-        )
-    R = T[:3, :3]
-    if not np.allclose(R.T @ R, np.eye(3), atol=TOL.rotation) or np.linalg.det(R) < 0:
-        raise InvalidInputError("the rotation part is not a proper rotation", where=where)
-    if not np.allclose(T[3], [0.0, 0.0, 0.0, 1.0]):
-        raise InvalidInputError("the last row must be [0, 0, 0, 1]", where=where)
+    """``T`` as a read-only rigid transform (:func:`safeplan.io.values.read_transform`)."""
+    T = read_transform(T, where)
     T.flags.writeable = False
     return T
