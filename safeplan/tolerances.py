@@ -87,6 +87,43 @@ class Tolerances:
             features, and nothing measurable at 10 to 100.
         bound_axis_parallel: smallest ``|axis x n|`` (sines) of a ``tilt_axis`` or
             ``offset_axis`` against the sensed (or, point-only edges, nominal) direction.
+        tiny: floor of a divisor that may be exactly zero (``x / max(s, tiny)``); far
+            below any meaningful value, it only keeps a 0 / 0 from becoming NaN.
+        lp_solver_feasibility: primal and dual feasibility tolerance HiGHS is run with
+            (safeplan/adapters/highs_.py). Tighter than ``lp_feasibility`` on purpose:
+            that is the slack safeplan accepts when it reads an answer; the solver
+            must stay inside it (HiGHS's default 1e-7 is too loose for pose-space
+            numbers of about 1e-3).
+        series_angle: rotation angle (rad) below which ``exp_so3`` and ``log_so3`` use
+            their Taylor series (safeplan/pose/rotations.py).
+        jacobian_series_angle: the same for the inverse left Jacobian of SO(3), whose
+            closed form loses digits sooner (``1 / th^2`` minus a near-equal term).
+        log_near_pi: within this (rad) of pi ``log_so3`` takes the axis from the
+            symmetric part of ``R`` (the antisymmetric part vanishes at pi).
+        rowgen_slack: violation (relative to ``1 + |b|``, rows of unit norm) accepted
+            outside the row subset of the enclosure's row-generation LPs
+            (safeplan/pose/enclosure.py).
+        rowgen_min_norm: rows shorter than this (relative to the longest) send the
+            enclosure's LPs to the full row set.
+        nominal_fd_step: finite-difference step (chart units: m, rad) of the residual
+            Jacobian in the nominal-pose refinement (safeplan/pose/nominal.py).
+        nominal_rank: relative singular value below which a direction of the residual
+            Jacobian counts as free (not fixed by the data).
+        nominal_rcond: ``rcond`` of the Gauss-Newton least-squares step.
+        nominal_min_step: smallest line-search fraction of a Gauss-Newton step tried.
+        nominal_gain: relative cost decrease below which the refinement stops.
+        nominal_step: chart step (m, rad) below which the refinement stops.
+        appendix3_parallel: relative ``|d1 x d2|`` below which a pair of differences
+            ``m - n`` counts as parallel in the appendix3 rotation (the pair is skipped).
+        appendix3_on_axis: a model point closer than this (m) to a pair's rotation axis
+            gives no angle; the pair's other point is used.
+        sampling_inset: how far inside its constraints (in bounds) the extreme-pose
+            search keeps SLSQP, which may end a rounding step outside them
+            (safeplan/pose/sampling.py).
+        sampling_ftol: SLSQP's ``ftol`` in the extreme-pose search (objective O(1)).
+        sampling_scale_m: search unit of a position axis whose first-order extent
+            is not finite.
+        sampling_scale_rad: the same for a rotation axis.
     """
 
     zero: float = 1e-12
@@ -143,6 +180,25 @@ class Tolerances:
     decomposition_memory_bytes: int = 2**30
     cone_sides: int = 12
     bound_axis_parallel: float = 1e-3
+    tiny: float = 1e-300
+    lp_solver_feasibility: float = 1e-10
+    series_angle: float = 1e-8
+    jacobian_series_angle: float = 1e-6
+    log_near_pi: float = 1e-4
+    rowgen_slack: float = 1e-12
+    rowgen_min_norm: float = 1e-6
+    nominal_fd_step: float = 1e-7
+    nominal_rank: float = 1e-8
+    nominal_rcond: float = 1e-10
+    nominal_min_step: float = 1e-4
+    nominal_gain: float = 1e-14
+    nominal_step: float = 1e-13
+    appendix3_parallel: float = 1e-3
+    appendix3_on_axis: float = 1e-9
+    sampling_inset: float = 1e-7
+    sampling_ftol: float = 1e-12
+    sampling_scale_m: float = 1e-3
+    sampling_scale_rad: float = 1e-2
 
 
 TOL = Tolerances()

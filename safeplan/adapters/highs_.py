@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import highspy
 import numpy as np
 
+from safeplan.tolerances import TOL
+
 __all__ = ["LPAnswer", "ReusableLP"]
 
 _banner_shown = False
@@ -153,8 +155,8 @@ class ReusableLP:
         h.setOptionValue("threads", 1)
         h.setOptionValue("presolve", "off")
         # pose-space numbers are ~1e-3 (m, rad): the default 1e-7 feasibility slack is too loose
-        h.setOptionValue("primal_feasibility_tolerance", 1e-10)
-        h.setOptionValue("dual_feasibility_tolerance", 1e-10)
+        h.setOptionValue("primal_feasibility_tolerance", TOL.lp_solver_feasibility)
+        h.setOptionValue("dual_feasibility_tolerance", TOL.lp_solver_feasibility)
         for key, value in {**self._options, **options}.items():
             h.setOptionValue(key, value)
         h.passModel(self._lp)

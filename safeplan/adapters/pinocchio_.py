@@ -27,6 +27,7 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
 from safeplan.errors import PlanningError
+from safeplan.tolerances import TOL
 
 __all__ = [
     "FrameInfo",
@@ -311,9 +312,9 @@ def _joint_infos(model, data) -> tuple[JointInfo, ...]:
             )
         S = np.asarray(data.joints[i].S, dtype=float).reshape(6)
         linear, angular = S[:3], S[3:]
-        if np.linalg.norm(angular) > 0.5 and np.linalg.norm(linear) < 1e-12:
+        if np.linalg.norm(angular) > 0.5 and np.linalg.norm(linear) < TOL.zero:
             kind, axis = "revolute", angular
-        elif np.linalg.norm(linear) > 0.5 and np.linalg.norm(angular) < 1e-12:
+        elif np.linalg.norm(linear) > 0.5 and np.linalg.norm(angular) < TOL.zero:
             kind, axis = "prismatic", linear
         else:
             raise PlanningError(f"joint {name!r} ({joint.shortname()}) is not supported")

@@ -242,10 +242,6 @@ _ROWGEN_SEED = 6
 _ROWGEN_ADD = 6
 #: rounds of row generation before the full LP is asked instead
 _ROWGEN_ROUNDS = 25
-#: violation (relative to 1 + |b|, rows of unit norm) accepted outside the subset
-_ROWGEN_SLACK = 1e-12
-#: rows shorter than this (relative to the longest) send the LPs to the full row set
-_ROWGEN_MIN_NORM = 1e-6
 #: artificial bounds of the first-order extents (units of the typical wall distance)
 _ROWGEN_FREE_BOUND = 1e6
 #: smallest singular value of the first-order rows, relative to max(largest, 1), for
@@ -345,14 +341,14 @@ def _reach_full(
 def _unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """``A x <= b`` with every row scaled to unit norm.
 
-    None when a row is tiny against the largest (``_ROWGEN_MIN_NORM``): such a row
+    None when a row is tiny against the largest (``TOL.rowgen_min_norm``): such a row
     (a rounding residue of the free-direction projection, say) is all but ignored by
     the LP tolerances in its own scale, and made unit it would become a real wall.
     """
     norms = np.sqrt(np.einsum("ij,ij->i", A, A))
     if not (norms.size and np.all(np.isfinite(b)) and np.all(np.isfinite(norms))):
         return None
-    if not np.all(norms > _ROWGEN_MIN_NORM * float(np.max(norms))):
+    if not np.all(norms > TOL.rowgen_min_norm * float(np.max(norms))):
         return None
     return A / norms[:, None], b / norms
 
@@ -374,7 +370,7 @@ def _axis_maxima(
     leading rows; then, while the optimum violates rows outside the subset, the
     most violated of them are added. The subset LP is a relaxation of the full one,
     so its maximum is never below the full maximum; once its maximiser satisfies
-    every row (to ``_ROWGEN_SLACK``) it is a maximiser of the full LP, and only then
+    every row (to ``TOL.rowgen_slack``) it is a maximiser of the full LP, and only then
     is the answer kept. Either way the answer is the full LP's (up to tolerances).
 
     Args:
@@ -396,7 +392,7 @@ def _axis_maxima(
 
     m, n = A.shape
     C = np.vstack([np.eye(n), -np.eye(n)])
-    slack = _ROWGEN_SLACK * (1.0 + np.abs(b))
+    slack = TOL.rowgen_slack * (1.0 + np.abs(b))
     values = np.full(2 * n, np.nan)
     X = np.full((2 * n, n), np.nan)
     old = list(hints) if hints is not None and len(hints) == 2 * n else [None] * (2 * n)
@@ -462,7 +458,7 @@ def _axis_maxima(
 def _active_set(excess: np.ndarray, b: np.ndarray, u: np.ndarray, bound: float) -> np.ndarray:
     """Constraints (coded as in :func:`_axis_maxima`) tight at ``u``: a hint, not a proof."""
     n = u.shape[0]
-    tight = 1e3 * _ROWGEN_SLACK
+    tight = 1e3 * TOL.rowgen_slack
     rows = np.nonzero(excess >= -tight * (1.0 + np.abs(b)))[0]
     hi = np.nonzero(u >= bound * (1.0 - tight))[0]
     lo = np.nonzero(u <= -bound * (1.0 - tight))[0]
@@ -483,7 +479,7 @@ def _certify(
     ``y >= 0`` multipliers with ``N^T y = c``: if ``u`` is feasible then every
     feasible ``u'`` has ``c . u' = y . N u' <= y . r = c . u``, so ``u`` is a
     maximiser (weak duality). Returns ``(c . u, u, act)``, or None when a check fails
-    (beyond ``slack`` for the rows, ``_ROWGEN_SLACK`` for the multipliers).
+    (beyond ``slack`` for the rows, ``TOL.rowgen_slack`` for the multipliers).
     """
     m, n = A.shape
     rows = act[(act >= 0) & (act < m)]
@@ -506,14 +502,14 @@ def _certify(
         return None
     if not (np.all(np.isfinite(y)) and np.all(np.isfinite(u))):
         return None
-    tol_y = _ROWGEN_SLACK * (1.0 + float(np.max(np.abs(y))))
+    tol_y = TOL.rowgen_slack * (1.0 + float(np.max(np.abs(y))))
     if np.any(y < -tol_y) or np.max(np.abs(N.T @ y - c)) > tol_y:
         return None  # not dual feasible
-    tight = np.concatenate([slack[rows], np.full(code.shape[0], _ROWGEN_SLACK * (1.0 + bound))])
+    tight = np.concatenate([slack[rows], np.full(code.shape[0], TOL.rowgen_slack * (1.0 + bound))])
     on = y > tol_y
     if np.any(np.abs(N[on] @ u - r[on]) > tight[on]):
         return None  # not complementary
-    if np.any(A @ u - b > slack) or np.any(np.abs(u) > bound + _ROWGEN_SLACK * (1.0 + bound)):
+    if np.any(A @ u - b > slack) or np.any(np.abs(u) > bound + TOL.rowgen_slack * (1.0 + bound)):
         return None  # not feasible
     return float(c @ u), u, act
 
@@ -542,7 +538,7 @@ def _certify_square(
     ext = np.vstack([A, np.eye(n), -np.eye(n)])
     N = ext[idx]  # (K, n, n)
     r = np.concatenate([b, np.full(2 * n, bound)])[idx]
-    tight = np.concatenate([slack, np.full(2 * n, _ROWGEN_SLACK * (1.0 + bound))])[idx]
+    tight = np.concatenate([slack, np.full(2 * n, TOL.rowgen_slack * (1.0 + bound))])[idx]
     try:
         y = np.linalg.solve(np.swapaxes(N, 1, 2), C[:, :, None])[:, :, 0]
         U = np.linalg.solve(N, r[:, :, None])[:, :, 0]
@@ -550,7 +546,7 @@ def _certify_square(
         return None
     with np.errstate(invalid="ignore", over="ignore"):
         finite = np.all(np.isfinite(y), axis=1) & np.all(np.isfinite(U), axis=1)
-        tol_y = _ROWGEN_SLACK * (1.0 + np.max(np.abs(y), axis=1))
+        tol_y = TOL.rowgen_slack * (1.0 + np.max(np.abs(y), axis=1))
         dual = np.all(y >= -tol_y[:, None], axis=1) & (
             np.max(np.abs(np.einsum("kji,kj->ki", N, y) - C), axis=1) <= tol_y
         )
@@ -559,7 +555,7 @@ def _certify_square(
         comp = np.all((resid <= tight) | ~on, axis=1)
         excess = A @ np.ascontiguousarray(U.T) - (b + slack)[:, None]
         primal = np.all(excess <= 0.0, axis=0) & np.all(
-            np.abs(U) <= bound + _ROWGEN_SLACK * (1.0 + bound), axis=1
+            np.abs(U) <= bound + TOL.rowgen_slack * (1.0 + bound), axis=1
         )
     ok = valid & finite & dual & comp & primal
     return ok, np.einsum("ki,ki->k", C, U), U

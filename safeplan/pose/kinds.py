@@ -54,7 +54,7 @@ def _align(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     ang = np.arctan2(s, c)
     # antiparallel: any perpendicular axis will do
     perp, _ = tilt_axes(a)
-    axis = np.where((s < 1e-12)[:, None], perp, axis / np.maximum(s, 1e-300)[:, None])
+    axis = np.where((s < TOL.zero)[:, None], perp, axis / np.maximum(s, TOL.tiny)[:, None])
     return exp_so3(axis * ang[:, None])
 
 
@@ -68,8 +68,8 @@ def _rotvec_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     s = np.linalg.norm(axis, axis=-1)
     c = np.sum(a * b, -1)
     ang = np.arctan2(s, c)
-    out = axis * (ang / np.maximum(s, 1e-300))[..., None]
-    degenerate = s < 1e-300
+    out = axis * (ang / np.maximum(s, TOL.tiny))[..., None]
+    degenerate = s < TOL.tiny
     if np.any(degenerate):
         # a normal to a: crossed with the basis vector least aligned with it
         pick = np.argmin(np.abs(a), axis=-1)

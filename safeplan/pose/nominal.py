@@ -118,7 +118,7 @@ def _wahba(batches: Sequence[FeatureBatch]) -> np.ndarray:
 
 def _any_perp(v: np.ndarray) -> np.ndarray:
     p = np.cross(v, [1.0, 0.0, 0.0])
-    if np.linalg.norm(p) < 1e-6:
+    if np.linalg.norm(p) < TOL.axis_pole:
         p = np.cross(v, [0.0, 1.0, 0.0])
     return p / np.linalg.norm(p)
 
@@ -144,12 +144,13 @@ def _appendix3_rotation(features: Sequence[Feature]) -> np.ndarray:
             d1, d2 = m1 - n1, m2 - n2
             k = np.cross(d1, d2)
             nk = float(np.linalg.norm(k))
-            if nk < 1e-3 * max(float(np.linalg.norm(d1) * np.linalg.norm(d2)), 1e-12) or nk < 1e-12:
+            pair_scale = max(float(np.linalg.norm(d1) * np.linalg.norm(d2)), TOL.zero)
+            if nk < TOL.appendix3_parallel * pair_scale or nk < TOL.zero:
                 continue
             k = k / nk
             mp = m1 - (m1 @ k) * k
             npp = n1 - (n1 @ k) * k
-            if np.linalg.norm(mp) < 1e-9:
+            if np.linalg.norm(mp) < TOL.appendix3_on_axis:
                 mp, npp = m2 - (m2 @ k) * k, n2 - (n2 @ k) * k
             ang = np.arctan2(k @ np.cross(mp, npp), mp @ npp)
             acc += nk * exp_so3(k * ang)
@@ -207,7 +208,7 @@ def _increment(R: np.ndarray, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray,
     return np.array([[c, -s], [s, c]]) @ R, t + x[:2]
 
 
-def _residual_jacobian(batches, R, t, r0=None, h: float = 1e-7) -> np.ndarray:
+def _residual_jacobian(batches, R, t, r0=None, h: float = TOL.nominal_fd_step) -> np.ndarray:
     """Jacobian of the weighted residuals in the local chart by finite differences.
 
     Forward differences from ``r0`` when it is given (Gauss-Newton steps), central
@@ -238,7 +239,7 @@ def _free_directions(Jr: np.ndarray, length_scale: float, n: int) -> np.ndarray:
     M = Jr * scale[None, :]
     _, s, Vt = np.linalg.svd(M, full_matrices=M.shape[0] < M.shape[1])
     smax = s[0] if s.size else 0.0
-    rank = int(np.sum(s > 1e-8 * max(smax, TOL.zero)))
+    rank = int(np.sum(s > TOL.nominal_rank * max(smax, TOL.zero)))
     V = Vt[rank:] * scale[None, :]
     if V.shape[0] == 0:
         return np.zeros((0, n))
@@ -282,10 +283,10 @@ def estimate_nominal(
     while it < TOL.nominal_iters:
         it += 1
         Jr = _residual_jacobian(batches, R, t, r)
-        step, *_ = np.linalg.lstsq(Jr, -r, rcond=1e-10)
+        step, *_ = np.linalg.lstsq(Jr, -r, rcond=TOL.nominal_rcond)
         lam = 1.0
         improved = False
-        while lam > 1e-4:
+        while lam > TOL.nominal_min_step:
             R2, t2 = _increment(R, t, lam * step)
             r2 = weighted_residuals(batches, R2, t2)
             c2 = float(r2 @ r2)
@@ -298,7 +299,8 @@ def estimate_nominal(
         R, t, r = R2, t2, r2
         gain = cost - c2
         cost = c2
-        if gain <= 1e-14 * max(cost, 1.0) or float(np.max(np.abs(lam * step))) < 1e-13:
+        small_step = float(np.max(np.abs(lam * step))) < TOL.nominal_step
+        if gain <= TOL.nominal_gain * max(cost, 1.0) or small_step:
             break
     Jr = _residual_jacobian(batches, R, t)
     # re-orthonormalise R (accumulated products drift at 1e-16 per step)

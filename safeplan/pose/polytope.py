@@ -236,7 +236,7 @@ class PosePolytope:
         from safeplan.adapters.highs_ import ReusableLP
 
         norms = np.linalg.norm(self.A, axis=1)
-        scale = max(float(np.max(np.abs(self.b))) if self.m else 1.0, 1e-300)
+        scale = max(float(np.max(np.abs(self.b))) if self.m else 1.0, TOL.tiny)
         A = np.hstack([self.A, norms[:, None]])
         # the radius is capped: one-sided (unbounded) polytopes keep a finite optimum
         upper = np.full(self.n + 1, np.inf)

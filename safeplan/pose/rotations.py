@@ -42,7 +42,7 @@ def exp_so3(w: np.ndarray) -> np.ndarray:
     w = np.asarray(w, dtype=float)
     th = np.linalg.norm(w, axis=-1)[..., None, None]
     K = skew(w)
-    small = th < 1e-8
+    small = th < TOL.series_angle
     ths = np.where(small, 1.0, th)
     a = np.where(small, 1.0 - th**2 / 6.0, np.sin(ths) / ths)
     b = np.where(small, 0.5 - th**2 / 24.0, (1.0 - np.cos(ths)) / ths**2)
@@ -57,11 +57,11 @@ def log_so3(R: np.ndarray) -> np.ndarray:
     v = np.stack(
         [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
     )
-    small = th < 1e-8
+    small = th < TOL.series_angle
     s = np.where(small, 1.0, np.sin(th))
     w = np.where(small[..., None], 0.5 * v, (th / (2.0 * s))[..., None] * v)
     # near pi the antisymmetric part vanishes: take the axis from the symmetric part
-    near_pi = th > np.pi - 1e-4
+    near_pi = th > np.pi - TOL.log_near_pi
     if np.any(near_pi):
         B = (R + np.swapaxes(R, -1, -2)) / 2.0 - np.cos(th)[..., None, None] * np.eye(3)
         idx = np.argmax(np.diagonal(B, axis1=-2, axis2=-1), axis=-1)
@@ -81,7 +81,7 @@ def left_jacobian_inv(w: np.ndarray) -> np.ndarray:
     w = np.asarray(w, dtype=float)
     th = np.linalg.norm(w, axis=-1)[..., None, None]
     K = skew(w)
-    small = th < 1e-6
+    small = th < TOL.jacobian_series_angle
     ths = np.where(small, 1.0, th)
     c = np.where(small, 1.0 / 12.0, 1.0 / ths**2 - (1.0 + np.cos(ths)) / (2.0 * ths * np.sin(ths)))
     return np.eye(3) - 0.5 * K + c * (K @ K)
@@ -102,7 +102,7 @@ def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def tilt_axes(n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Tilt/offset axes of sensed unit vectors ``n`` (..., 3).
 
-    ``e1 = unit(n x z)`` (``unit(n x x)`` when ``|n x z| < 1e-6``), ``e2 = n x e1``.
+    ``e1 = unit(n x z)`` (``unit(n x x)`` when ``|n x z| < TOL.axis_pole``), ``e2 = n x e1``.
     """
     n = np.asarray(n, dtype=float)
     zero = np.zeros(n.shape[:-1])

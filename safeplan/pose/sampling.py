@@ -128,20 +128,20 @@ def extreme_consistent_poses(
             for b in bounds.batches
         ]
         # a hair inside: SLSQP may end a rounding step outside its constraints
-        return np.concatenate(parts) - 1e-7
+        return np.concatenate(parts) - TOL.sampling_inset
 
     out = []
     for c in np.atleast_2d(np.asarray(directions, float)):
         # the search runs in units of the polytope's half-widths, with an O(1) objective
         cs = c * scale
-        cs = cs / max(float(np.linalg.norm(cs)), 1e-300)
+        cs = cs / max(float(np.linalg.norm(cs)), TOL.tiny)
         res = minimize(
             lambda u, cs=cs: -float(cs @ u),
             np.zeros(n),
             jac=lambda u, cs=cs: -cs,
             constraints=[{"type": "ineq", "fun": margins}],
             method="SLSQP",
-            options={"maxiter": max_iter, "ftol": 1e-12},
+            options={"maxiter": max_iter, "ftol": TOL.sampling_ftol},
         )
         x = x0 + scale * res.x
         if np.all(np.isfinite(x)) and bounds.is_consistent(chart.pose(x)):
@@ -153,7 +153,11 @@ def _search_scale(bounds, chart) -> np.ndarray:
     """(n,) per-axis search units: the first-order polytope's half-widths where finite."""
     from safeplan.errors import SafeplanError
 
-    default = np.where(np.isin(np.arange(chart.dim), chart.angular_axes), 1e-2, 1e-3)
+    default = np.where(
+        np.isin(np.arange(chart.dim), chart.angular_axes),
+        TOL.sampling_scale_rad,
+        TOL.sampling_scale_m,
+    )
     try:
         ext = bounds.first_order_polytope.extents()
         half = 0.5 * (ext[:, 1] - ext[:, 0])
