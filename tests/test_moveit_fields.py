@@ -630,7 +630,7 @@ GOAL = ["goal_constraints", 0, "joint_constraints"]
         ),
         (_set([*GOAL, 0, "tolerance_below"], "0.1"), r"tolerance_below\": expected a number"),
         (_set([*GOAL, 0, "weight"], -1), r"weight\": expected a joint tolerance"),
-        (_set([*GOAL, 0, "tolerance"], 0.1), r"unknown key 'tolerance'"),
+        (_set([*GOAL, 0, "tolerance"], 0.1), r'unknown key "tolerance"'),
         (
             _set(["goal_constraints", 0, "position_constraints"], [{"link_name": "panda_hand"}]),
             r"position_constraints are not supported: safeplan plans to a joint goal",
@@ -648,7 +648,7 @@ GOAL = ["goal_constraints", 0, "joint_constraints"]
             r"trajectory constraints are not supported",
         ),
         (_set(["reference_trajectories"], [{}]), r"reference trajectories are not supported"),
-        (_set(["goal_tolerance"], 0.1), r"unknown MotionPlanRequest field 'goal_tolerance'"),
+        (_set(["goal_tolerance"], 0.1), r'unknown MotionPlanRequest field "goal_tolerance"'),
         (
             _set(["start_state", "attached_collision_objects"], [{"link_name": "panda_hand"}]),
             r"attached objects in a request's start state are not supported",

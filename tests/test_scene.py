@@ -163,7 +163,7 @@ def _obs(**kw):
         (_obs(position=[0, 0]), r'obstacle "o", field "position": expected 3 numbers'),
         (_obs(position=[0, float("nan"), 0]), 'field "position": values must be finite'),
         (_obs(quaternion=[0, 0, 0, 0]), 'field "quaternion": a zero quaternion'),
-        (_obs(quaternion={"x": 0, "q": 1}), "field \"quaternion\": unknown key 'q'"),
+        (_obs(quaternion={"x": 0, "q": 1}), 'field "quaternion": unknown key "q"'),
         (
             _obs(position="here"),
             "field \"position\": expected 3 numbers .*, got 'here' \\(a string",

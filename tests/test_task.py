@@ -73,7 +73,7 @@ def test_request_yaml_sets_start_and_goal_by_name_ignoring_extra_joints(demo_dir
 @pytest.mark.parametrize(
     ("change", "match"),
     [
-        ({"bogus": 1}, r"unknown field\(s\) \['bogus'\]"),
+        ({"bogus": 1}, r'unknown field "bogus"'),
         ({"robot": None}, 'field "robot"'),
         ({"inflation": "huge"}, r"unknown inflation 'huge'"),
         ({"start": [0, 0, 0]}, r"start"),

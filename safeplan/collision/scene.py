@@ -43,6 +43,7 @@ from safeplan.io.values import (
     NUMBER,
     at_field,
     check_count,
+    check_keys,
     describe,
     read_keyed_vector,
     unit_vector,
@@ -215,13 +216,7 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
             "a scene must be a mapping with an 'obstacles' list (or a MoveIt PlanningScene "
             "with 'world.collision_objects')"
         )
-    unknown = [k for k in doc if k not in _SCENE_FIELDS]
-    if unknown:
-        raise InvalidInputError(
-            f'unknown field "{unknown[0]}" (accepted: {", ".join(_SCENE_FIELDS)}; a MoveIt '
-            "scene has 'world')",
-            where="scene",
-        )
+    check_keys(doc, _SCENE_FIELDS, "scene", note="a MoveIt scene has 'world'")
     items = doc.get("obstacles")
     if not isinstance(items, list):
         raise InvalidInputError("'obstacles' must be a list", where="scene")
@@ -244,12 +239,7 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
             raise InvalidInputError("duplicate obstacle name", where=where)
         seen.add(name)
         kinds = [k for k in item if k in SHAPE_KINDS]
-        unknown = [k for k in item if k not in SHAPE_KINDS and k not in _OBSTACLE_FIELDS]
-        if unknown:
-            accepted = ", ".join((*_OBSTACLE_FIELDS, *SHAPE_KINDS))
-            raise InvalidInputError(
-                f'unknown field "{unknown[0]}" (accepted: {accepted})', where=where
-            )
+        check_keys(item, (*_OBSTACLE_FIELDS, *SHAPE_KINDS), where)
         if len(kinds) != 1:
             raise InvalidInputError(
                 f"an obstacle needs exactly one shape ({', '.join(SHAPE_KINDS)}), got "

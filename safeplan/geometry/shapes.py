@@ -46,6 +46,7 @@ from safeplan.io.values import (
     SIZE,
     at_field,
     check_count,
+    check_keys,
     describe,
     read_number,
     read_vector,
@@ -1083,11 +1084,7 @@ def shape_from_spec(spec: Any, where: str, base_dir: Path | None = None) -> Shap
             f"the fields of a {kind} must be a mapping, got {describe(fields)}", where=where_k
         )
     allowed = SHAPE_KINDS[kind]
-    unknown = [k for k in fields if k not in allowed]
-    if unknown:
-        raise InvalidInputError(
-            f'unknown field "{unknown[0]}" (accepted: {", ".join(allowed)})', where=where_k
-        )
+    check_keys(fields, allowed, where_k)
     required = _REQUIRED.get(kind, allowed)
     missing = [k for k in required if k not in fields]
     if missing:

@@ -58,6 +58,7 @@ from safeplan.io.values import (
     Quantity,
     at_field,
     check_count,
+    check_keys,
     describe,
     read_integer,
     read_keyed_vector,
@@ -112,12 +113,7 @@ def _moveit_pose(value: Any, where: str, field: str) -> np.ndarray:
             f'field "{field}" must be a pose with position and orientation, got {describe(value)}',
             where=where,
         )
-    extra = [k for k in value if k not in ("position", "orientation")]
-    if extra:
-        raise InvalidInputError(
-            f'field "{field}" has unknown key "{extra[0]}" (accepted: position, orientation)',
-            where=where,
-        )
+    check_keys(value, ("position", "orientation"), at_field(where, field), "key")
     return pose_matrix(
         value.get("position"),
         value.get("orientation"),
@@ -140,11 +136,7 @@ def _poses(obj: Mapping, key: str, count: int, where: str) -> list[np.ndarray]:
 def _primitive(prim: Any, where: str) -> Shape:
     if not isinstance(prim, Mapping):
         raise InvalidInputError(f"a primitive must be a mapping, got {describe(prim)}", where=where)
-    extra = [k for k in prim if k not in ("type", "dimensions")]
-    if extra:
-        raise InvalidInputError(
-            f'unknown field "{extra[0]}" (accepted: type, dimensions)', where=where
-        )
+    check_keys(prim, ("type", "dimensions"), where)
     kind = prim.get("type")
     if isinstance(kind, int) and not isinstance(kind, bool):
         kind = _PRIMITIVE_TYPES.get(kind, kind)
@@ -229,12 +221,7 @@ def _inline_mesh(mesh: Mapping, where: str) -> Mesh:
 def _mesh(mesh: Any, where: str, base_dir: Path, package_dirs: Sequence[Path]) -> Shape:
     if not isinstance(mesh, Mapping):
         raise InvalidInputError(f"a mesh must be a mapping, got {describe(mesh)}", where=where)
-    extra = [k for k in mesh if k not in ("resource", "dimensions", "vertices", "triangles")]
-    if extra:
-        raise InvalidInputError(
-            f'unknown field "{extra[0]}" (accepted: resource, dimensions, vertices, triangles)',
-            where=where,
-        )
+    check_keys(mesh, ("resource", "dimensions", "vertices", "triangles"), where)
     if "resource" in mesh:
         uri = mesh["resource"]
         if not isinstance(uri, str) or not uri:
@@ -283,13 +270,7 @@ def scene_from_moveit(
         raise InvalidInputError("a MoveIt scene must be a mapping with 'world'")
     robot_state: Any = None
     if "world" in doc:
-        unknown = [k for k in doc if k not in _PLANNING_SCENE_FIELDS]
-        if unknown:
-            raise InvalidInputError(
-                f'unknown PlanningScene field "{unknown[0]}" (accepted: '
-                f"{', '.join(_PLANNING_SCENE_FIELDS)})",
-                where="scene",
-            )
+        check_keys(doc, _PLANNING_SCENE_FIELDS, "scene", "PlanningScene field")
         if doc.get("is_diff") not in (None, False):
             raise InvalidInputError(
                 f"is_diff {describe(doc['is_diff'])}: a diff lists changes to a scene "
@@ -300,12 +281,7 @@ def scene_from_moveit(
         world = doc["world"]
         if not isinstance(world, Mapping):
             raise InvalidInputError("'world' must be a mapping", where="scene")
-        unknown = [k for k in world if k not in _WORLD_FIELDS]
-        if unknown:
-            raise InvalidInputError(
-                f'unknown field "world.{unknown[0]}" (accepted: {", ".join(_WORLD_FIELDS)})',
-                where="scene",
-            )
+        check_keys(world, _WORLD_FIELDS, "scene", prefix="world.")
         _check_octomap(world.get("octomap"))
         objects = world.get("collision_objects") or []
         robot_state = doc.get("robot_state")
@@ -383,12 +359,7 @@ def _collision_object(
         raise InvalidInputError('missing or empty field "id"', where=where)
     oid = oid.strip()
     where = f'{where.rsplit(" ", 1)[0]} "{oid}"'
-    unknown = [k for k in obj if k not in _OBJECT_FIELDS]
-    if unknown:
-        raise InvalidInputError(
-            f'unknown field "{unknown[0]}" (accepted: {", ".join(_OBJECT_FIELDS)})',
-            where=where,
-        )
+    check_keys(obj, _OBJECT_FIELDS, where)
     op = obj.get("operation", 0)
     if isinstance(op, str):
         op_name = op.lower()
@@ -445,12 +416,7 @@ def _fixed_frames(items: Any) -> dict[str, np.ndarray]:
         where = f"fixed_frame_transforms[{i}]"
         if not isinstance(tf, Mapping) or not isinstance(tf.get("child_frame_id"), str):
             raise InvalidInputError("needs a child_frame_id and a transform", where=where)
-        unknown = [k for k in tf if k not in ("header", "child_frame_id", "transform")]
-        if unknown:
-            raise InvalidInputError(
-                f'unknown field "{unknown[0]}" (accepted: header, child_frame_id, transform)',
-                where=where,
-            )
+        check_keys(tf, ("header", "child_frame_id", "transform"), where)
         t = tf.get("transform") or {}
         if not isinstance(t, Mapping):
             raise InvalidInputError('"transform" must be a mapping', where=where)
@@ -571,11 +537,7 @@ def _link_values(
         where_i = f'scene, field "{field}[{i}]"'
         if not isinstance(item, Mapping):
             raise InvalidInputError(f"expected {{link_name, {key}}}, got {describe(item)}", where_i)
-        extra = [k for k in item if k not in ("link_name", key)]
-        if extra:
-            raise InvalidInputError(
-                f'unknown key "{extra[0]}" (accepted: link_name, {key})', where_i
-            )
+        check_keys(item, ("link_name", key), where_i, "key")
         link = item.get("link_name")
         if not isinstance(link, str) or not link:
             raise InvalidInputError(
@@ -613,11 +575,7 @@ def _collision_matrix(acm: Any) -> CollisionMatrix | None:
     where = 'scene, field "allowed_collision_matrix'
     if not isinstance(acm, Mapping):
         raise InvalidInputError(f"expected a mapping, got {describe(acm)}", where + '"')
-    extra = [k for k in acm if k not in _ACM_FIELDS]
-    if extra:
-        raise InvalidInputError(
-            f'unknown key "{extra[0]}" (accepted: {", ".join(_ACM_FIELDS)})', where + '"'
-        )
+    check_keys(acm, _ACM_FIELDS, where + '"', "key")
     names = _names(acm.get("entry_names") or [], where + '.entry_names"')
     rows = acm.get("entry_values") or []
     if not isinstance(rows, list) or len(rows) != len(names):
@@ -630,9 +588,7 @@ def _collision_matrix(acm: Any) -> CollisionMatrix | None:
     for i, row in enumerate(rows):
         where_i = f'{where}.entry_values[{i}]"'
         if isinstance(row, Mapping):
-            extra = [k for k in row if k != "enabled"]
-            if extra:
-                raise InvalidInputError(f'unknown key "{extra[0]}" (accepted: enabled)', where_i)
+            check_keys(row, ("enabled",), where_i, "key")
             row = row.get("enabled")
         if not isinstance(row, list) or len(row) != len(names):
             raise InvalidInputError(
@@ -682,11 +638,7 @@ def _robot_state(
         raise InvalidInputError(
             f"expected a RobotState mapping, got {describe(state)}", where + '"'
         )
-    extra = [k for k in state if k not in _ROBOT_STATE_FIELDS]
-    if extra:
-        raise InvalidInputError(
-            f'unknown key "{extra[0]}" (accepted: {", ".join(_ROBOT_STATE_FIELDS)})', where + '"'
-        )
+    check_keys(state, _ROBOT_STATE_FIELDS, where + '"', "key")
     if state.get("is_diff") not in (None, False):
         raise InvalidInputError(
             "a robot state diff (is_diff: true) is relative to a state safeplan does not have",
@@ -716,11 +668,7 @@ def _joint_state(js: Any, where: str) -> tuple[tuple[str, float], ...]:
         return ()
     if not isinstance(js, Mapping):
         raise InvalidInputError(f"expected a JointState mapping, got {describe(js)}", where)
-    extra = [k for k in js if k not in _JOINT_STATE_FIELDS]
-    if extra:
-        raise InvalidInputError(
-            f'unknown key "{extra[0]}" (accepted: {", ".join(_JOINT_STATE_FIELDS)})', where
-        )
+    check_keys(js, _JOINT_STATE_FIELDS, where, "key")
     names = _names(js.get("name") or [], where[:-1] + '.name"')
     positions = js.get("position") or []
     if not isinstance(positions, list) or len(positions) != len(names):
@@ -746,11 +694,7 @@ def check_multi_dof_state(state: Any, where: str) -> None:
         raise InvalidInputError(
             f"expected a MultiDOFJointState mapping, got {describe(state)}", where
         )
-    extra = [k for k in state if k not in _MULTI_DOF_FIELDS]
-    if extra:
-        raise InvalidInputError(
-            f'unknown key "{extra[0]}" (accepted: {", ".join(_MULTI_DOF_FIELDS)})', where
-        )
+    check_keys(state, _MULTI_DOF_FIELDS, where, "key")
     names = state.get("joint_names") or []
     transforms = state.get("transforms") or []
     if not isinstance(names, list) or not isinstance(transforms, list):
@@ -786,11 +730,7 @@ def _attached(
         raise InvalidInputError(
             f"expected an AttachedCollisionObject mapping, got {describe(item)}", where
         )
-    extra = [k for k in item if k not in _ATTACHED_FIELDS]
-    if extra:
-        raise InvalidInputError(
-            f'unknown key "{extra[0]}" (accepted: {", ".join(_ATTACHED_FIELDS)})', where
-        )
+    check_keys(item, _ATTACHED_FIELDS, where, "key")
     link = item.get("link_name")
     if not isinstance(link, str) or not link.strip("/"):
         raise InvalidInputError(f'"link_name" must be a link name, got {describe(link)}', where)

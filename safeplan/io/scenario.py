@@ -20,7 +20,7 @@ from pathlib import Path
 
 from safeplan.errors import InvalidInputError
 from safeplan.io.files import read_document
-from safeplan.io.values import check_count, describe, short_repr
+from safeplan.io.values import check_count, check_keys, describe, short_repr
 from safeplan.pose.charts import CHARTS
 from safeplan.pose.features import Feature
 from safeplan.pose.nominal import NOMINAL_METHODS
@@ -83,11 +83,7 @@ def scenario_from_dict(doc: object, base_dir: str | Path = ".") -> Scenario:
     """
     if not isinstance(doc, Mapping):
         raise InvalidInputError("a scenario must be a JSON/YAML object with a 'features' list")
-    unknown = sorted(set(doc) - set(_TOP_FIELDS), key=repr)
-    if unknown:
-        raise InvalidInputError(
-            f"unknown field(s) {unknown}; accepted: {list(_TOP_FIELDS)}", where="scenario"
-        )
+    check_keys(doc, _TOP_FIELDS, "scenario")
     space = doc.get("space", "se3")
     if space not in ("se3", "se2"):
         raise InvalidInputError(

@@ -37,6 +37,7 @@ from safeplan.io.values import (
     JOINT_VALUE,
     TIME_LIMIT,
     Quantity,
+    check_keys,
     describe,
     read_integer,
     read_number,
@@ -128,12 +129,7 @@ def _robot(spec, base: Path):
         raise InvalidInputError(
             "expected {builtin: NAME} or {urdf: ..., srdf: ...}", where='field "robot"'
         )
-    unknown = sorted(set(spec) - {"builtin", "urdf", "srdf", "package_dirs"}, key=repr)
-    if unknown:
-        raise InvalidInputError(
-            f"unknown field(s) {unknown}; accepted: builtin, urdf, srdf, package_dirs",
-            where='field "robot"',
-        )
+    check_keys(spec, ("builtin", "urdf", "srdf", "package_dirs"), 'field "robot"')
     if "builtin" in spec:
         name = spec["builtin"]
         if not isinstance(name, str):
@@ -247,13 +243,7 @@ def load_motion_request(path: str | Path, joint_names: Sequence[str]) -> MotionR
     def at(field: str) -> str:
         return f'{where}: field "{field}"'
 
-    unknown = [k for k in doc if k not in _REQUEST_FIELDS]
-    if unknown:
-        raise InvalidInputError(
-            f"unknown MotionPlanRequest field {short_repr(unknown[0])} (accepted: "
-            f"{', '.join(_REQUEST_FIELDS)})",
-            where=where,
-        )
+    check_keys(doc, _REQUEST_FIELDS, where, "MotionPlanRequest field")
     needs = (
         "needs start_state.joint_state {name, position} and "
         "goal_constraints[0].joint_constraints [{joint_name, position}]"
@@ -309,11 +299,7 @@ def load_motion_request(path: str | Path, joint_names: Sequence[str]) -> MotionR
 
 
 def _only(value: Mapping, fields: Sequence[str], where: str) -> None:
-    extra = [k for k in value if k not in fields]
-    if extra:
-        raise InvalidInputError(
-            f"unknown key {short_repr(extra[0])} (accepted: {', '.join(fields)})", where=where
-        )
+    check_keys(value, fields, where, "key")
 
 
 def _named_values(entries, where: str, label: str) -> dict[str, float]:
@@ -456,11 +442,7 @@ def _grasp(spec, base: Path, robot=None) -> Grasp:
         raise InvalidInputError(
             "expected a mapping with link, object, sensing", where='field "grasp"'
         )
-    unknown = sorted(set(spec) - set(_GRASP_FIELDS), key=repr)
-    if unknown:
-        raise InvalidInputError(
-            f"unknown field(s) {unknown}; accepted: {list(_GRASP_FIELDS)}", where='field "grasp"'
-        )
+    check_keys(spec, _GRASP_FIELDS, 'field "grasp"')
     link = spec.get("link")
     if not isinstance(link, str) or not link:
         raise InvalidInputError("the holding link's name is required", where='field "grasp.link"')
@@ -514,11 +496,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     base = Path(base_dir)
     if not isinstance(doc, Mapping):
         raise InvalidInputError("a task file must be a mapping", where=source or "task")
-    unknown = sorted(set(doc) - set(_TASK_FIELDS), key=repr)
-    if unknown:
-        raise InvalidInputError(
-            f"unknown field(s) {unknown}; accepted: {list(_TASK_FIELDS)}", where="task"
-        )
+    check_keys(doc, _TASK_FIELDS, "task")
     if "robot" not in doc:
         raise InvalidInputError("missing", where='field "robot"')
     robot = _robot(doc["robot"], base)

@@ -25,7 +25,7 @@ stage may use this module.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -345,11 +345,7 @@ def read_keyed_vector(
         InvalidInputError: an unknown key, and everything :func:`read_vector` refuses.
     """
     if isinstance(value, Mapping):
-        extra = [k for k in value if k not in keys]
-        if extra:
-            raise InvalidInputError(
-                f"unknown key {short_repr(extra[0])} (accepted: {', '.join(keys)})", where=where
-            )
+        check_keys(value, keys, where, "key")
         value = [value.get(k, 0.0) for k in keys]
     what = f"{len(keys)} numbers or a mapping of {', '.join(keys)}"
     return read_vector(value, len(keys), where, quantity, what=what)
@@ -396,20 +392,33 @@ def check_count(count: int, limit: int, where: str, what: str) -> None:
 
 # ---------------------------------------------------------------------- keys
 def check_keys(
-    mapping: Mapping, accepted: tuple[str, ...] | list[str], where: str | None, noun: str = "field"
+    mapping: Mapping,
+    accepted: Sequence[str],
+    where: str | None,
+    noun: str = "field",
+    *,
+    prefix: str = "",
+    note: str = "",
 ) -> None:
     """Refuse a key of ``mapping`` that is not in ``accepted``, naming the first one.
 
-    The message is ``unknown field "colour" (accepted: kind, point, normal)`` (``noun``
-    replaces ``field``, e.g. ``key`` for the entries of a ROS message).
+    The one message of every reader: ``unknown field "colour" (accepted: kind, point,
+    normal)``. ``noun`` replaces ``field`` (``key`` for the entries of a ROS message,
+    ``MotionPlanRequest field``); ``prefix`` is put before the key (``world.``);
+    ``note`` is added after the accepted list.
 
     Raises:
         InvalidInputError: a key not in ``accepted``.
     """
     unknown = [k for k in mapping if k not in accepted]
     if unknown:
+        key = str(unknown[0])
+        if len(key) > _MAX_TEXT_SHOWN:
+            key = key[:_MAX_TEXT_SHOWN] + "..."
+        more = f"; {note}" if note else ""
         raise InvalidInputError(
-            f'unknown {noun} "{unknown[0]}" (accepted: {", ".join(accepted)})', where=where
+            f'unknown {noun} "{prefix}{key}" (accepted: {", ".join(accepted)}{more})',
+            where=where,
         )
 
 

@@ -34,6 +34,7 @@ from safeplan.io.values import (
     COORDINATE,
     LENGTH_BOUND,
     at_field,
+    check_keys,
     describe,
     read_direction,
     read_number,
@@ -187,15 +188,11 @@ class Feature:
         if space not in ("se3", "se2"):
             raise InvalidInputError(f"unknown space {space!r}; accepted: 'se3', 'se2'", where=where)
         dim = 3 if space == "se3" else 2
-        allowed = {
+        allowed = (
             "kind", "model", "point", "normal", "direction", "bounds", "tilt_param", "name",
             "tilt_axis", "offset_axis",
-        }  # fmt: skip
-        unknown = sorted(set(spec) - allowed, key=repr)
-        if unknown:
-            raise InvalidInputError(
-                f"unknown field(s) {unknown}; accepted: {sorted(allowed)}", where=where
-            )
+        )  # fmt: skip
+        check_keys(spec, allowed, where)
         kind = spec.get("kind")
         valid_kinds = ("face", "edge", "vertex") if space == "se3" else ("edge", "vertex")
         if kind not in valid_kinds:
