@@ -357,6 +357,8 @@ def test_sigint_console(tmp_path):
         from safeplan.cli import main
 
         def run(args):
+            # as at a console: a job started in the background inherits SIGINT ignored
+            signal.signal(signal.SIGINT, signal.default_int_handler)
             os.kill(os.getpid(), signal.{signal.SIGINT.name})
             time.sleep(30)
 
