@@ -16,12 +16,20 @@ planning obstacles in :func:`scene_obstacles`. docs/architecture.md shows the la
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from safeplan.io.task import Grasp, Task
 from safeplan.margins import MarginModel, inflate
 from safeplan.pose import compute_pose_bounds
+
+if TYPE_CHECKING:
+    from safeplan.margins.inflation import InflatedGeometry
+    from safeplan.planning.bodies import AttachedObject
+    from safeplan.planning.hook import SafetyChecker
+    from safeplan.planning.planner import PlanResult
+    from safeplan.pose.estimate import PoseBounds
 
 __all__ = ["PreparedGrasp", "TaskRun", "prepare_grasp", "run_task", "scene_obstacles"]
 
@@ -37,10 +45,10 @@ class PreparedGrasp:
         attached: the :class:`~safeplan.planning.AttachedObject` given to the checker.
     """
 
-    bounds: object
-    margins: object
-    inflated: object
-    attached: object
+    bounds: PoseBounds
+    margins: MarginModel
+    inflated: InflatedGeometry
+    attached: AttachedObject
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,9 +64,9 @@ class TaskRun:
     """
 
     task: Task
-    result: object
+    result: PlanResult
     grasp: PreparedGrasp | None
-    checker: object
+    checker: SafetyChecker
     inflation: str
 
     def as_dict(self) -> dict:
@@ -82,6 +90,7 @@ class TaskRun:
             "object_pose_in_link": None,
         }
         if self.grasp is not None:
+            assert self.task.grasp is not None  # a prepared grasp comes from the task's
             doc["guarantee"] = self.grasp.margins.polytope.guarantee
             nom = self.grasp.bounds.nominal
             doc["object_pose_in_link"] = {

@@ -175,6 +175,7 @@ def run_at(args: argparse.Namespace) -> int:
     rc = robot_check(checker, q)
     report = None
     if grasp is not None:
+        assert task.grasp is not None  # grasp was prepared from it
         T_world_link = task.robot.frame_pose(q, task.grasp.link)
         T_world_object = T_world_link @ grasp.bounds.nominal.homogeneous()
         report = check_clearance(grasp.margins, T_world_object, scene)
@@ -195,6 +196,7 @@ def run_at(args: argparse.Namespace) -> int:
             "inflation": task.inflation,
         }
         if report is not None:
+            assert grasp is not None  # a report exists only with a grasp
             doc["object"] = {**report.as_dict(), **guarantee_json(grasp.margins.polytope)}
             doc["object_pose_in_world"] = {
                 "position": T_world_object[:3, 3].tolist(),
@@ -211,6 +213,7 @@ def run_at(args: argparse.Namespace) -> int:
     for line in _robot_lines(rc):
         print(f"robot: {line}")
     if report is not None:
+        assert grasp is not None  # a report exists only with a grasp
         print(guarantee_line(grasp.margins.polytope))
         print_obstacle_table(report)
     if safe:

@@ -90,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
     print("robot arm6 (6 DOF), scene: table + shelf, object: box 120 x 80 x 50 mm in tool0\n")
     run_ = run_task(task)
     g = run_.grasp
+    assert g is not None and task.grasp is not None  # the demo task holds a box
     print("== 1. pose bounds of the box in tool0 (from 6 sensed contacts) ==")
     print(format_pose_bounds(g.bounds))
     print("\n== 2. margins: how far the box can reach beyond its nominal pose ==")

@@ -27,6 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,6 +46,12 @@ from safeplan.io.values import (
     short_repr,
 )
 from safeplan.tolerances import TOL
+
+if TYPE_CHECKING:
+    from safeplan.collision.scene import Scene
+    from safeplan.geometry.shapes import Shape
+    from safeplan.io.scenario import Scenario
+    from safeplan.planning.robot_model import RobotModel
 
 __all__ = [
     "Grasp",
@@ -75,8 +82,8 @@ class Grasp:
     """
 
     link: str
-    shape: object
-    scenario: object
+    shape: Shape
+    scenario: Scenario
     touching: tuple[str, ...] = ()
 
 
@@ -100,8 +107,8 @@ class Task:
             None: the sensing scenario's).
     """
 
-    robot: object
-    scene: object
+    robot: RobotModel
+    scene: Scene | None
     grasp: Grasp | None
     start: np.ndarray
     goal: np.ndarray

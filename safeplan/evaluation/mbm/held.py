@@ -10,10 +10,14 @@ consistent with it by :mod:`safeplan.pose.synthetic`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from safeplan.errors import InvalidInputError
+
+if TYPE_CHECKING:
+    from safeplan.geometry.shapes import Shape
 
 __all__ = [
     "HELD_LINK",
@@ -60,7 +64,7 @@ class HeldObject:
     """
 
     kind: str
-    shape: object
+    shape: Shape
     T_link_object: np.ndarray
     features: list
 
@@ -91,6 +95,7 @@ def held_object(
         raise InvalidInputError(f"unknown object {kind!r}; accepted: {OBJECTS}", where="object")
     w = rng.uniform(-1.0, 1.0, 3) * _PERTURB_ROT_RAD
     t = _NOMINAL_OFFSET_M + rng.uniform(-1.0, 1.0, 3) * _PERTURB_POS_M
+    shape: Shape
     if kind == "box":
         shape = Box(_BOX_SIZE_M)
         R = exp_so3(w)
