@@ -395,7 +395,7 @@ def _axis_maxima(
     slack = TOL.rowgen_slack * (1.0 + np.abs(b))
     values = np.full(2 * n, np.nan)
     X = np.full((2 * n, n), np.nan)
-    old = list(hints) if hints is not None and len(hints) == 2 * n else [None] * (2 * n)
+    old: list = list(hints) if hints is not None and len(hints) == 2 * n else [None] * (2 * n)
     old = [[] if h is None else list(h) if isinstance(h, (list, tuple)) else [h] for h in old]
     active: list = [None] * (2 * n)
     for j in range(max((len(h) for h in old), default=0)):  # the j-th candidate of each
@@ -623,7 +623,8 @@ def _initial_box(
     if reach is not None and np.all(np.isfinite(reach)):
         reach = reach + TOL.enclosure_floor * (1.0 + np.max(reach))
         return T0 * (1.25 * reach)[None, :]
-    lin, ang = [], []
+    lin: list[float] = []
+    ang: list[float] = []
     for b in batches:
         for name, e in zip(b.model.sense, b.eps.T, strict=True):
             (ang if name.startswith(("tilt", "alpha", "beta")) else lin).append(float(np.max(e)))
@@ -758,7 +759,7 @@ def _with_nominal_rows(hints: list, kept: np.ndarray, m_first: int) -> list:
     """
     pos = np.full(m_first, -1)
     pos[kept] = np.arange(kept.shape[0])
-    out = []
+    out: list[list | None] = []
     for h in hints:
         if h is None:
             out.append(None)
@@ -867,7 +868,7 @@ def guaranteed_polytope(
     free = bool(F.shape[0])
     slab, _ = _slab_basis(first_order, side, None) if not free else (None, False)
     if slab is not None:  # extents from the vertices: the slab box is the tighter
-        bases = [slab, None]
+        bases: list[np.ndarray | tuple[np.ndarray, list] | None] = [slab, None]
     else:  # many walls: the slabs bounded by the centroid box; the smaller box first
         hints_c: list = []
         T_c = _initial_box(first_order, batches, chart, length_scale, F, side, hints_c)
@@ -900,6 +901,7 @@ def guaranteed_polytope(
                 )
             raise _not_closing(stack, batches, chart, last.T if last is not None else T)
     assert best is not None
+    assert best.G is not None and best.b_nom is not None and best.kept is not None  # set by _search
     return PosePolytope(
         np.vstack([A, best.G]),
         np.concatenate([b0 + best.W, best.b_nom]),

@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -20,6 +21,9 @@ from safeplan.pose.nominal import NominalResult, estimate_nominal
 from safeplan.pose.polytope import PosePolytope
 from safeplan.pose.projection import project_nominal
 from safeplan.tolerances import TOL
+
+if TYPE_CHECKING:
+    from safeplan.io.scenario import Scenario
 
 __all__ = ["METHODS", "PoseBounds", "build_polytope", "compute_pose_bounds"]
 
@@ -296,7 +300,7 @@ def _conflicting_features(P: PosePolytope, bounds: PoseBounds, stack: RowStack) 
 def _length_scale(features: Sequence[Feature], object_radius: float | None) -> float:
     if object_radius is not None and object_radius > 0:
         return float(object_radius)
-    pts = []
+    pts: list = []
     for f in features:
         if "u" in f.model:
             pts.append(np.linalg.norm(f.model["u"]))
@@ -335,7 +339,7 @@ def compute_pose_bounds(
     """
     radius = None
     if hasattr(features, "features"):
-        scen = features
+        scen = cast("Scenario", features)
         features = scen.features
         chart = chart or scen.chart
         nominal = nominal or scen.nominal
