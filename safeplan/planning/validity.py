@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -83,6 +84,15 @@ class ValidityChecker:
         self.robot = robot
         self.obstacles = as_obstacles(obstacles)
         self.attached = attached
+        # lists of mixed element types (reordered together below)
+        names: list
+        links: list
+        joints: list
+        T_jb: list
+        geoms: list
+        points: list
+        pads: list
+        bodies: list
         names, links, joints, T_jb, geoms, points, pads = [], [], [], [], [], [], []
         bodies = []
         for lp in robot.pieces:
@@ -92,7 +102,8 @@ class ValidityChecker:
             joints.append(lp.joint)
             T_jb.append(lp.T_joint_piece)
             geoms.append(lp.piece.geometry)
-            points.append(_apply(lp.T_joint_piece, lp.piece.vertices))
+            # robot pieces come with vertices (None would fail here as before)
+            points.append(_apply(lp.T_joint_piece, cast(np.ndarray, lp.piece.vertices)))
             pads.append(0.0)
         n_robot = len(names)
         if attached is not None:
@@ -115,6 +126,7 @@ class ValidityChecker:
                 geoms.append(piece.geometry)
                 if piece.vertices is None:
                     points.append(T_jo[None, :3, 3].copy())
+                    assert attached.radius_m is not None  # AttachedObject sets it
                     pads.append(float(attached.radius_m))
                 else:
                     points.append(_apply(T, piece.vertices))
@@ -172,9 +184,9 @@ class ValidityChecker:
         self._first_dynamic = n_fixed
         # A MoveIt allowed collision matrix may let a robot body touch a scene object (by
         # id): those pairs are left out. The held object is never among them.
-        contacts = getattr(robot, "allowed_contacts", frozenset())
+        contacts: frozenset = getattr(robot, "allowed_contacts", frozenset())
         groups = [o.group for o in self.obstacles]
-        checked = getattr(robot, "checked_contacts", frozenset())
+        checked: frozenset = getattr(robot, "checked_contacts", frozenset())
         self._check_fixed_bodies(nm, n_fixed, bodies, links, contacts, checked, groups)
         ms_keep = None
         if contacts and ns:

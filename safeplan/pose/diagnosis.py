@@ -36,7 +36,7 @@ import math
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -216,7 +216,7 @@ def _elastic(
     # the primal simplex: many times faster than the dual here (one column per feature)
     options = {"simplex_strategy": 4, "time_limit": max(time_limit_s, 0.1)}
     lp = ReusableLP(M, d / w, lower, None, options)
-    out = []
+    out: list[np.ndarray | None] = []
     for weight in objectives:
         ans = lp.maximize(np.concatenate([np.zeros(n), -weight[cols]]))
         if ans.status != "optimal":
@@ -343,6 +343,7 @@ class _Search:
         """Greedy growth: (removal set, the rest's bounds when shown consistent, involved)."""
         removed: list[int] = []
         involved: list[int] = []
+        projected: tuple[tuple[np.ndarray, np.ndarray], ...] | None
         pose, projected = self.bounds.nominal, self.bounds.projected
         while len(removed) < limit and self.budget_left:
             keep = np.ones(self.N, dtype=bool)
@@ -390,6 +391,7 @@ class _Search:
             trial = [q for q in removed if q != p]
             ok, trial_sub = self.probe(trial)
             if ok:
+                assert trial_sub is not None  # probe gives the bounds when consistent
                 removed, sub = trial, trial_sub
         return removed, sub
 
@@ -411,7 +413,7 @@ def diagnose_conflict(bounds: PoseBounds, chart_name: str, method: str) -> Diagn
     limit = min(N - 1, max(TOL.diagnosis_min_set, math.ceil(TOL.diagnosis_fraction * N)))
     removed, sub, involved = search.grow(limit) if limit > 0 else ([], None, [])
     index = [f.index for f in search.features]
-    names = {f.index: f.name for f in search.features if getattr(f, "name", None)}
+    names = {f.index: cast(str, f.name) for f in search.features if getattr(f, "name", None)}
     if sub is None:
         return Diagnosis((), (), tuple(index[p] for p in involved), limit, search.probes, names)
     removed, sub = search.shrink(removed, sub)

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -112,6 +113,8 @@ class PosePolytope:
     guarantee: str = "first_order"
     trust_region: np.ndarray | None = field(default=None, repr=False)
     widening: np.ndarray | None = field(default=None, repr=False)
+    # set by free_directions: whether the free directions are two-sided (a null space)
+    _two_sided_free: bool = field(init=False, repr=False, compare=False, default=False)
 
     def __post_init__(self) -> None:
         A = np.array(self.A, dtype=float)
@@ -143,7 +146,8 @@ class PosePolytope:
                 "basis": self.trust_region.tolist(),
                 "half_widths": np.sum(np.abs(self.trust_region), axis=1).tolist(),
             }
-            doc["widening"] = self.widening.tolist()
+            # a hand-built polytope may give a trust region without widening
+            doc["widening"] = cast(np.ndarray, self.widening).tolist()
         return doc
 
     # ------------------------------------------------------------------ constructors
@@ -280,7 +284,9 @@ class PosePolytope:
     def _max_one(self, c: np.ndarray) -> float:
         """Largest ``c . x`` over the polytope (``inf`` when unbounded)."""
         fd = self.free_directions
-        if fd.shape[0] and np.any(np.abs(fd @ c) > TOL.null_space * max(np.linalg.norm(c), 1.0)):
+        if fd.shape[0] and np.any(
+            np.abs(fd @ c) > TOL.null_space * max(float(np.linalg.norm(c)), 1.0)
+        ):
             # along a null direction both signs are free; along a recession ray only one
             if self._two_sided_free or np.any(fd @ c > TOL.null_space):
                 return np.inf
@@ -352,6 +358,7 @@ class PosePolytope:
         if N.shape[1] == 0:
             return x0[None, :]
         Ar, br = A[~eq] @ N, b[~eq] - A[~eq] @ x0
+        Y: np.ndarray | None
         if N.shape[1] == 1:
             a = Ar[:, 0]
             Y = np.array([[np.max(br[a < 0] / a[a < 0])], [np.min(br[a > 0] / a[a > 0])]])
