@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
 
     _, model, _ = load_margin_model(args.scenario, args.support, method_of(args))
     if args.direction:
-        labels = [None] * len(args.direction)
+        labels: list[str | None] = [None] * len(args.direction)
         report = model.margin(np.array(args.direction, dtype=float))
         sphere = None
     else:

@@ -361,6 +361,7 @@ def _collision_object(
     where = f'{where.rsplit(" ", 1)[0]} "{oid}"'
     check_keys(obj, _OBJECT_FIELDS, where)
     op = obj.get("operation", 0)
+    op_name: str | None
     if isinstance(op, str):
         op_name = op.lower()
     elif isinstance(op, int) and not isinstance(op, bool):
@@ -596,6 +597,8 @@ def _collision_matrix(acm: Any) -> CollisionMatrix | None:
                 where_i,
             )
         matrix.append([_bool(v, f'{where}.entry_values[{i}][{j}]"') for j, v in enumerate(row)])
+    allowed: set[frozenset[str]]
+    checked: set[frozenset[str]]
     allowed, checked = set(), set()
     for i, a in enumerate(names):
         for j in range(i + 1, len(names)):

@@ -172,7 +172,7 @@ def short_repr(value: Any, level: int = 0) -> str:
 
 
 def _first(items):
-    out = []
+    out: list = []
     for item in items:
         if len(out) == _MAX_ITEMS_SHOWN:
             break
@@ -302,12 +302,12 @@ def read_vector(
         many = "numbers" if count is None else "1 number" if count == 1 else f"{count} numbers"
         what = f"a number or {many}" if scalar else many
     if scalar and count is not None and _is_number(value):
-        x = read_number(value, where, quantity)
+        x: float | None = read_number(value, where, quantity)
         return np.full(count, x)
     items = _items(value)
     if items is None or (count is not None and len(items) != count):
         raise InvalidInputError(f"expected {what}, got {describe(value)}", where=where)
-    floats = []
+    floats: list[float] = []
     for i, item in enumerate(items):
         x = _as_float(item)
         if x is None:

@@ -175,7 +175,7 @@ class _StrictConstructor(SafeConstructor):
 
     def construct_mapping(self, node, deep=False):
         if isinstance(node, MappingNode):
-            first_at = {}
+            first_at: dict = {}
             for key_node, _ in node.value:
                 if not isinstance(key_node, ScalarNode) or key_node.tag == _MERGE_TAG:
                     continue  # merges may override; complex keys: PyYAML's own checks

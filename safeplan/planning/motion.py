@@ -222,7 +222,7 @@ class MotionCertifier:
         s = self.settings
         tol, slack = s.clearance_tol_m, s.distance_slack_m
         budget = s.max_evaluations if budget is None else budget
-        best = [float(upper), -1]
+        best: list = [float(upper), -1]  # [distance, index]
 
         def exact(node: _Node, idx: np.ndarray) -> None:
             self._exact(node, idx)

@@ -15,6 +15,7 @@ Theory section "Pose charts":
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -151,6 +152,7 @@ class Chart:
         """
         if self.name == "se2":
             return np.concatenate([v, omega], axis=-1).transpose(0, 2, 1)
+        M: Any  # an array, built as a list in the Euler chart
         if self.name == "local":
             if w is None:
                 w = log_so3(R_y @ self.nominal.rotation.T)

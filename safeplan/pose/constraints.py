@@ -53,7 +53,7 @@ def gram_schmidt_normals(J: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]
     scale = np.linalg.norm(J, axis=1)  # (k, n) column norms
     for j in range(m):
         others = [i for i in range(n) if i != j]
-        Q = []
+        Q: list[np.ndarray] = []
         for i in others:  # modified Gram-Schmidt on the other columns
             q = J[:, :, i] / np.maximum(scale[:, i], TOL.zero)[:, None]
             for qq in Q:

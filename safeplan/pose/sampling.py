@@ -33,7 +33,7 @@ def sample_polytope(
     """
     if not polytope.bounded:
         raise UnboundedError("cannot sample an unbounded pose polytope", polytope.free_directions)
-    out = []
+    out: list = []
     if include_vertices:
         V = polytope.vertices()
         out.extend(V[rng.permutation(len(V))[: n // 2]])

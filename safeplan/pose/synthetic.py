@@ -83,7 +83,7 @@ def _perturb_dir(rng, n, eps_tilt):
 
 def box_features(
     rng: np.random.Generator,
-    size: Sequence[float],
+    size: Sequence[float] | np.ndarray,
     pose: Pose,
     kinds: Sequence[str],
     position_error_m: float = 1e-3,
