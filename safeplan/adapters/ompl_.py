@@ -82,8 +82,8 @@ class JointSpaceProblem:
 
     def __init__(
         self,
-        lower: Sequence[float],
-        upper: Sequence[float],
+        lower: Sequence[float] | np.ndarray,
+        upper: Sequence[float] | np.ndarray,
         is_valid: Callable[[np.ndarray], bool],
         check_motion: Callable[[np.ndarray, np.ndarray], bool] | None = None,
         planner: str = DEFAULT_PLANNER,

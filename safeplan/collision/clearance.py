@@ -17,7 +17,7 @@ sufficient condition). Where it fails the swept hull is checked the same way (th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -267,7 +267,7 @@ def check_clearance(
                 shape.is_convex
                 or any(
                     fcl_.collide(fcl_.collision_object(p.fcl_geometry(), T_obj), geom)
-                    for p in nominal_pieces
+                    for p in cast("tuple[Shape, ...]", nominal_pieces)  # set when not convex
                 )
             ):
                 colliding = True

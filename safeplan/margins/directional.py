@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -301,8 +301,10 @@ class MarginModel:
                 self.polytope, self.shape.hull_vertices() @ self.R_nominal.T, D
             ) - self.nominal_support(D)
         if isinstance(self.shape, Mesh):
-            return _support_of_points(self.swept_points, D) - self.nominal_support(D)
-        return _linear_exact(self.shape, self.R_nominal, self.vertices, D)
+            # the vertices method (build) sets vertices and swept_points
+            swept = cast(np.ndarray, self.swept_points)
+            return _support_of_points(swept, D) - self.nominal_support(D)
+        return _linear_exact(self.shape, self.R_nominal, cast(np.ndarray, self.vertices), D)
 
     def margin(self, directions: ArrayLike) -> MarginReport:
         """Margins along (3,) or (k, 3) reference-frame directions (normalised here).
@@ -321,7 +323,8 @@ class MarginModel:
         """The scalar pad ``max_d margin(d)`` (see :class:`Padding`)."""
         if self.method == "vertices":
             if self.shape.rotation_invariant:
-                lin = float(np.max(np.linalg.norm(self.vertices[:, :3], axis=1)))
+                V = cast(np.ndarray, self.vertices)  # set by the vertices method
+                lin = float(np.max(np.linalg.norm(V[:, :3], axis=1)))
             else:
                 pts_obj = self.swept_points @ self.R_nominal
                 lin = float(np.max(self.shape.distance_to_points(pts_obj)))
@@ -493,7 +496,7 @@ def _linear_support_lp(
         try:
             s = polytope.support(C, method="lp")
         except UnboundedError as exc:
-            bad = _first_unbounded(polytope, C) or 0
+            bad: int | None = _first_unbounded(polytope, C) or 0
             raise _unbounded(
                 f"the margin along direction {np.round(D[bad], 6).tolist()}", polytope
             ) from exc

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -116,7 +116,7 @@ def swept_hull(model: MarginModel) -> SweptHull:
         rem = 0.5 * model.w_max_rad**2 * radius
         r = piece @ R.T
         if model.method == "vertices":
-            cloud = _swept_cloud_hull(r, model.vertices)
+            cloud = _swept_cloud_hull(r, cast(np.ndarray, model.vertices))
             pts = minkowski_ball(cloud, rem)
         else:
             pts = _swept_by_halfspaces(model, r, rem)
@@ -174,7 +174,9 @@ def _object_pieces(shape: Shape) -> tuple[Shape, ...]:
     if shape.is_convex:
         return (shape,)
     return tuple(
-        Mesh.from_points(p, source=f"piece of {shape.source}") for p in shape.convex_pieces()
+        # only meshes are not convex
+        Mesh.from_points(p, source=f"piece of {cast(Mesh, shape).source}")
+        for p in shape.convex_pieces()
     )
 
 

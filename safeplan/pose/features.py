@@ -193,13 +193,14 @@ class Feature:
             "tilt_axis", "offset_axis",
         )  # fmt: skip
         check_keys(spec, allowed, where)
-        kind = spec.get("kind")
+        kind: str | None = spec.get("kind")
         valid_kinds = ("face", "edge", "vertex") if space == "se3" else ("edge", "vertex")
         if kind not in valid_kinds:
             raise InvalidInputError(
                 f"unknown kind {short_repr(kind)} for space {space}; accepted: {list(valid_kinds)}",
                 where=f'{where}, field "kind"',
             )
+        assert kind is not None  # one of valid_kinds
         if "point" not in spec:
             raise InvalidInputError("missing sensed point", where=f'{where}, field "point"')
         point = _vector(spec["point"], dim, where, "point")
@@ -271,6 +272,7 @@ class Feature:
                 f"unknown bound(s) {unknown}; this feature takes {sorted(needed)}",
                 where=f'{where}, field "bounds"',
             )
+        name: str | None  # a bound's, then the feature's
         parts, given, ball = [], {}, []
         for name, count in feat_model.bounds:
             arr = _bound(bounds_spec.get(name), count, where, name)
