@@ -288,6 +288,7 @@ def _measure(p: dict, out: dict, notes: list[str]) -> None:
     nom = _reach(shape, pb.nominal.rotation, pb.nominal.position, D)
     reach_true = _reach(shape, true.rotation, true.position, D) - nom
     margins = {}
+    P: PosePolytope | None  # None below: a method that gave no polytope
     for m, P in bounded.items():
         try:
             model = MarginModel.build(P, shape, pb.nominal.rotation)

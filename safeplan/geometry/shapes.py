@@ -34,7 +34,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -310,7 +310,9 @@ class Box(Shape):
 
     def grown(self, pad_m: float) -> Box:
         """Box with every side pushed out by ``pad_m``."""
-        return Box(tuple(float(s + 2.0 * pad_m) for s in self.size))
+        return Box(
+            cast("tuple[float, float, float]", tuple(float(s + 2.0 * pad_m) for s in self.size))
+        )
 
     def fcl_geometry(self) -> Any:
         """``fcl.Box``."""
@@ -641,8 +643,8 @@ def _decompose(vertices: np.ndarray, faces: np.ndarray, what: str) -> tuple[np.n
         return None
     V = np.ascontiguousarray(vertices, dtype=float)
     F = np.ascontiguousarray(faces, dtype=np.int64)
-    key = hashlib.sha256(V.tobytes() + b"|" + F.tobytes() + repr(_COACD_SETTINGS).encode())
-    key = key.hexdigest()
+    digest = hashlib.sha256(V.tobytes() + b"|" + F.tobytes() + repr(_COACD_SETTINGS).encode())
+    key = digest.hexdigest()
     if key not in _DECOMPOSITIONS:
         _DECOMPOSITIONS[key] = _decompose_in_child(V, F, what)
     return _DECOMPOSITIONS[key]
@@ -746,7 +748,7 @@ def _decompose_child() -> None:
     coacd.set_log_level("error")
     parts = coacd.run_coacd(coacd.Mesh(V, F), **_COACD_SETTINGS)
     result = io.BytesIO()
-    arrays = {f"p{i}": np.asarray(v, dtype=float) for i, (v, _) in enumerate(parts)}
+    arrays: dict[str, Any] = {f"p{i}": np.asarray(v, dtype=float) for i, (v, _) in enumerate(parts)}
     np.savez(result, count=len(parts), **arrays)
     out.write(result.getvalue())
     out.flush()
@@ -935,7 +937,13 @@ class Mesh(Shape):
             raise InvalidInputError(
                 f'mesh file "{path}" is flat (its hull has no volume)', where=where
             )
-        return cls(V, F, source=str(path), scale=tuple(float(v) for v in s), _path=str(path))
+        return cls(
+            V,
+            F,
+            source=str(path),
+            scale=cast("tuple[float, float, float]", tuple(float(v) for v in s)),
+            _path=str(path),
+        )
 
     @cached_property
     def _hull(self):

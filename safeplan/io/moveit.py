@@ -28,7 +28,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -158,7 +158,7 @@ def _primitive(prim: Any, where: str) -> Shape:
         what=f"{n} number{'s' if n > 1 else ''} {order} for a {kind}",
     )
     if kind == "box":
-        return Box(tuple(float(v) for v in arr))
+        return Box(cast("tuple[float, float, float]", tuple(float(v) for v in arr)))
     if kind == "sphere":
         return Sphere(float(arr[0]))
     height, radius = (float(v) for v in arr)

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tarfile
 from pathlib import Path
+from typing import IO, Any, cast
 
 from safeplan.errors import SafeplanError
 
@@ -55,7 +56,7 @@ def fetch_problems(cache: str | Path) -> Path:
             member = next((m for m in tf.getmembers() if m.name.endswith(_SDIST_MEMBER)), None)
             if member is None:
                 raise SafeplanError(f"{sdist} has no {_SDIST_MEMBER}")
-            src = tf.extractfile(member)
+            src = cast(IO[bytes], tf.extractfile(member))  # a regular file: not None
             tmp = inner.with_suffix(".part")
             with tmp.open("wb") as dst:
                 shutil.copyfileobj(src, dst)
@@ -65,7 +66,7 @@ def fetch_problems(cache: str | Path) -> Path:
     part = cache / "problems.part"
     shutil.rmtree(part, ignore_errors=True)
     with tarfile.open(inner) as tf:
-        kwargs = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
+        kwargs: dict[str, Any] = {"filter": "data"} if hasattr(tarfile, "data_filter") else {}
         tf.extractall(part, **kwargs)
     if not (part / "problems").is_dir():
         raise SafeplanError(f"{inner} did not unpack into a 'problems' folder")

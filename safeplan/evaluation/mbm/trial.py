@@ -97,6 +97,7 @@ def mbm_trial(p: dict) -> dict:
         out["trial_time_s"] = time.perf_counter() - t0
         return out
     r = run.result
+    assert run.grasp is not None  # the task holds an object
     out.update(
         status=r.status.value,
         solved=r.status.value == "exact",
