@@ -113,6 +113,8 @@ class AttachedObject:
     geometries: Sequence[Any]
     radius_m: float | None = None
     touching: tuple[str, ...] = ()
+    # the FCL-ready pieces, set in __post_init__ (see :attr:`pieces`)
+    _pieces: tuple[Piece, ...] = field(init=False, repr=False, compare=False, default=())
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "T_link_object", _transform(self.T_link_object, "T_link_object"))
@@ -149,7 +151,7 @@ class AttachedObject:
     @property
     def pieces(self) -> tuple[Piece, ...]:
         """The geometries as FCL-ready convex pieces in the object frame."""
-        return self._pieces  # type: ignore[attr-defined]
+        return self._pieces
 
 
 def as_obstacles(items: Sequence[Any]) -> tuple[Obstacle, ...]:
