@@ -8,7 +8,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING, cast
+from typing import Any, cast
 
 import numpy as np
 
@@ -21,9 +21,6 @@ from safeplan.pose.nominal import NominalResult, estimate_nominal
 from safeplan.pose.polytope import PosePolytope
 from safeplan.pose.projection import project_nominal
 from safeplan.tolerances import TOL
-
-if TYPE_CHECKING:
-    from safeplan.io.scenario import Scenario
 
 __all__ = ["METHODS", "PoseBounds", "build_polytope", "compute_pose_bounds"]
 
@@ -339,7 +336,8 @@ def compute_pose_bounds(
     """
     radius = None
     if hasattr(features, "features"):
-        scen = cast("Scenario", features)
+        # a Scenario (safeplan.io, a later stage: not imported here), duck-typed
+        scen = cast(Any, features)
         features = scen.features
         chart = chart or scen.chart
         nominal = nominal or scen.nominal
