@@ -27,6 +27,7 @@ from safeplan.cli.output import (
     guarantee_line,
     method_of,
     print_json,
+    table_cell,
 )
 from safeplan.errors import InvalidInputError
 
@@ -72,13 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _mm(v) -> str:
     """A 10-character millimetre cell; large values keep a space before them."""
-    if v is None:
-        return f"{'-':>10}"
-    for fmt in (".3f", ".4g", ".3g", ".2g", ".1g"):
-        text = format(1e3 * v, fmt)
-        if len(text) <= 9:
-            break
-    return f"{text:>10}"
+    return f"{'-':>10}" if v is None else table_cell(1e3 * v, 10, 3)
 
 
 def print_obstacle_table(report) -> None:

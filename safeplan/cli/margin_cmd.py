@@ -17,6 +17,7 @@ from safeplan.cli.output import (
     guarantee_line,
     method_of,
     print_json,
+    table_cell,
 )
 from safeplan.errors import InvalidInputError, UnboundedError
 from safeplan.margins import METHODS
@@ -95,7 +96,7 @@ def load_margin_model(scenario_path: str, method: str = "auto", pose_method: str
 
 
 def _mm(v: float) -> str:
-    return f"{1e3 * v:10.3f}"
+    return table_cell(1e3 * v, 10, 3)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -350,17 +350,19 @@ def guarantee_line(P) -> str:
     )
 
 
-def table_cell(value: float, width: int = 12) -> str:
+def table_cell(value: float, width: int = 12, decimals: int = 4) -> str:
     """A right-aligned number of ``width`` characters (at least one space before it).
 
-    Four decimals where they fit, else five significant digits, so large values
-    keep the columns aligned; non-finite values read ``unbounded``.
+    ``decimals`` decimals where they fit, else as many significant digits as fit (five
+    at most), so large values keep the columns apart; non-finite values read
+    ``unbounded``.
     """
     if not np.isfinite(value):
         return f"{'unbounded':>{width}}"
-    text = f"{value:.4f}"
-    if len(text) > width - 1:
-        text = f"{value:.5g}"
+    for fmt in (f".{decimals}f", ".5g", ".4g", ".3g", ".2g", ".1g"):
+        text = format(value, fmt)
+        if len(text) <= width - 1:
+            break
     return f"{text:>{width}}"
 
 

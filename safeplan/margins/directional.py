@@ -438,16 +438,12 @@ def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
     first[group[::-1]] = np.arange(len(group))[::-1]
     best = np.argsort(-total, kind="stable")[: k // 2]
     N_f = eq[first[best], :3]
-    # the support along each facet normal (exact, not the rounded plane)
-    h_f = np.max(P @ N_f.T, axis=0)
-    U = fibonacci_directions(k - len(best))
-    h_u = (
-        np.max(P @ U.T, axis=0)
-        if len(P) * len(U) <= 4 * _CLOUD_CHUNK
-        else np.array([float(np.max(P @ u)) for u in U])
-    )
-    N = np.vstack([N_f, U])
-    h = np.concatenate([h_f, h_u]) + TOL.lp_feasibility * scale  # rounding must not cut
+    N = np.vstack([N_f, fibonacci_directions(k - len(best))])
+    # supports along every normal (the facets' too: exact, not the rounded planes), in
+    # blocks of directions so that a 164k-vertex hull never needs a points x normals matrix
+    step = max(1, _CLOUD_CHUNK // len(P))
+    h = np.concatenate([np.max(P @ N[i : i + step].T, axis=0) for i in range(0, len(N), step)])
+    h = h + TOL.lp_feasibility * scale  # rounding must not cut the hull
     # qhull's convention: rows [A | -b] for A x <= b
     hs = HalfspaceIntersection(np.hstack([N, -h[:, None]]), centre)
     out = _hull_points(hs.intersections)
