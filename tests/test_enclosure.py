@@ -19,7 +19,7 @@ from safeplan.errors import EnclosureError
 from safeplan.geometry import Box as BoxShape
 from safeplan.io.scenario import scenario_from_dict
 from safeplan.margins import MarginModel
-from safeplan.pose import Feature, PosePolytope, compute_pose_bounds
+from safeplan.pose import Feature, compute_pose_bounds
 from safeplan.pose.rotations import exp_so3
 from safeplan.pose.sampling import extreme_consistent_poses, sample_consistent_poses
 from safeplan.pose.synthetic import box_features, random_pose
@@ -174,16 +174,21 @@ def test_tiny_tilt_bounds_make_the_two_polytopes_coincide():
     assert np.max(pb.polytope.widening) <= 1e-8 * 1e-3
 
 
-def test_first_order_polytope_lies_inside_the_widened_walls():
-    # the widened walls hold the first-order polytope; the nominal-linearised walls
-    # hold every exactly consistent pose but may cut first-order corners that are not
+def test_first_order_polytope_lies_inside_the_guaranteed_one():
+    # the widened walls hold the first-order polytope by construction; the walls of
+    # the surrogates linearised at the nominal are moved out until they hold it too
+    closed = 0
     for seed in range(5):
-        _, pb, _ = _case(seed, FEATURE_SETS["faces+edges"], 3.0)
-        P1 = pb.first_order_polytope
-        V = P1.vertices()
-        P = pb.polytope
-        widened = PosePolytope(P.A[: P1.m], P.b[: P1.m], P.x_nominal, P.chart)
-        assert np.all(_outside(widened, V) <= 0.0)
+        for kinds in ("faces+edges", "faces", "vertices", "mixed"):
+            _, pb, _ = _case(seed, FEATURE_SETS[kinds], 3.0)
+            try:
+                P = pb.polytope
+            except EnclosureError:
+                continue  # refused: there is no guaranteed polytope to hold it
+            V = pb.first_order_polytope.vertices()
+            assert np.all(_outside(P, V) <= 0.0)
+            closed += 1
+    assert closed >= 15
 
 
 def test_first_order_polytope_misses_exact_poses_that_the_guaranteed_one_holds():

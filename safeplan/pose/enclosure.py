@@ -592,11 +592,16 @@ def _initial_box(
     side: np.ndarray | None = None,
     hints: list | None = None,
     T0: np.ndarray | None = None,
-) -> np.ndarray:
+) -> tuple[np.ndarray, np.ndarray | None]:
     """A first trust region hugging the first-order polytope, else one from the bounds.
 
     The box's axes are the columns of ``T0`` (default :func:`_centroid_basis`),
     scaled to the polytope's extents along them.
+
+    Returns:
+        The trust region, and a box ``x_nom + T_fo u`` (``|u|_inf <= 1``) proven to
+        hold the first-order polytope's slice orthogonal to the free directions
+        (None when the extents had no LP answer).
 
     ``side`` (the rows' +1 upper / -1 lower walls, :class:`RowStack`) lets the
     extents be found by row generation (:func:`_first_order_reach`) when that
@@ -622,7 +627,7 @@ def _initial_box(
             reach = None
     if reach is not None and np.all(np.isfinite(reach)):
         reach = reach + TOL.enclosure_floor * (1.0 + np.max(reach))
-        return T0 * (1.25 * reach)[None, :]
+        return T0 * (1.25 * reach)[None, :], T0 * reach[None, :]
     lin: list[float] = []
     ang: list[float] = []
     for b in batches:
@@ -632,7 +637,7 @@ def _initial_box(
     ang_rad = max(max(ang, default=0.0), lin_m / max(length_scale, TOL.zero))
     h = np.full(n, 4.0 * lin_m)
     h[rot] = 4.0 * ang_rad
-    return T0 * h[None, :]
+    return T0 * h[None, :], None
 
 
 def _centroid_basis(batches: Sequence[FeatureBatch], chart: Chart) -> np.ndarray:
@@ -751,6 +756,30 @@ def _first_order_reach(
     return scale * np.maximum(values[:n], values[n:])
 
 
+def _hold_first_order(
+    G: np.ndarray,
+    b: np.ndarray,
+    A1: np.ndarray,
+    b1: np.ndarray,
+    x_nom: np.ndarray,
+    T_fo: np.ndarray,
+) -> np.ndarray:
+    """Right-hand sides of the nominal rows ``G x <= b`` moved out to hold the first-order polytope.
+
+    Nominal row j is close to its first-order row ``A1_j x <= b1_j``. On the
+    first-order polytope, which lies in ``x_nom + T_fo u`` (``|u|_inf <= 1``),
+    ``G_j . x = A1_j . x + d_j . x <= b1_j + d_j . x_nom + sum_k |d_j . T_fo_k|`` with
+    ``d_j = G_j - A1_j`` (both orthogonal to the free directions). Moving a wall out
+    loses no consistent pose, and the difference ``d_j`` is of second order, so the
+    walls hardly move; the trust-region search still proves the moved polytope
+    inside its box.
+    """
+    d = G - A1
+    reach = b1 + d @ x_nom + np.sum(np.abs(d @ T_fo), axis=1)
+    reach = reach + TOL.enclosure_round * (np.abs(reach) + np.abs(b1))
+    return np.maximum(b, reach)
+
+
 def _with_nominal_rows(hints: list, kept: np.ndarray, m_first: int) -> list:
     """Hints of LPs over the first-order rows, for LPs over them and the nominal rows.
 
@@ -778,8 +807,13 @@ def _search(
     F: np.ndarray,
     T: np.ndarray,
     hints: list,
+    hold: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[_Try | None, _Try | None, bool]:
     """The trust-region search from box ``T``.
+
+    ``hold`` (the first-order right-hand sides and a box holding the first-order
+    polytope, see :func:`_hold_first_order`) moves the nominal rows out so that the
+    result holds the first-order polytope.
 
     Returns:
         The accepted try (or None), the last try, and whether some reach had no LP
@@ -800,6 +834,8 @@ def _search(
         sur = surrogates(stack, batches, chart, box)
         W = widening(stack, batches, chart, box, sur)
         G, b_nom, kept = nominal_rows(stack, sur, x_nom, F)
+        if hold is not None:
+            b_nom = _hold_first_order(G, b_nom, A[kept], hold[0][kept], x_nom, hold[1])
         if last is None:  # hints of the first-order LPs: try the nominal rows of their walls
             hints = _with_nominal_rows(hints, kept, A.shape[0])
         reach = _reach_in_box(
@@ -867,16 +903,20 @@ def guaranteed_polytope(
     side = stack.side
     free = bool(F.shape[0])
     slab, _ = _slab_basis(first_order, side, None) if not free else (None, False)
+    T_fo: np.ndarray | None = None  # a box proven to hold the first-order polytope
     if slab is not None:  # extents from the vertices: the slab box is the tighter
         bases: list[np.ndarray | tuple[np.ndarray, list] | None] = [slab, None]
     else:  # many walls: the slabs bounded by the centroid box; the smaller box first
         hints_c: list = []
-        T_c = _initial_box(first_order, batches, chart, length_scale, F, side, hints_c)
+        T_c, T_fo = _initial_box(first_order, batches, chart, length_scale, F, side, hints_c)
         slab, _ = _slab_basis(first_order, side, T_c) if not free else (None, False)
         bases = [(T_c, hints_c)]
         if slab is not None:
             hints_s: list = []
-            T_s = _initial_box(first_order, batches, chart, length_scale, F, side, hints_s, slab)
+            T_s, T_fo_s = _initial_box(
+                first_order, batches, chart, length_scale, F, side, hints_s, slab
+            )
+            T_fo = T_fo if T_fo is not None else T_fo_s
             smaller = abs(np.linalg.det(T_s)) < abs(np.linalg.det(T_c))
             bases.insert(0 if smaller else 1, (T_s, hints_s))
     no_answer = False
@@ -885,8 +925,12 @@ def guaranteed_polytope(
             T, hints = basis
         else:
             hints = []  # active sets of the last LPs: the next ones start from them
-            T = _initial_box(first_order, batches, chart, length_scale, F, side, hints, basis)
-        best, last, unknown = _search(stack, batches, chart, A, b0, F, T, hints)
+            T, T_fo_b = _initial_box(
+                first_order, batches, chart, length_scale, F, side, hints, basis
+            )
+            T_fo = T_fo if T_fo is not None else T_fo_b
+        hold = None if T_fo is None else (first_order.b, T_fo)
+        best, last, unknown = _search(stack, batches, chart, A, b0, F, T, hints, hold)
         if best is not None:
             break
         if last is not None and last.reach is None:
