@@ -39,6 +39,11 @@ class Tolerances:
         enclosure_fit: margin added to the polytope's extents when the trust region grows.
         enclosure_clip: how far past the trust region (in its half-widths) the
             polytope's extents are measured.
+        enclosure_prune: relative slack kept when rows that cannot reach a box are
+            dropped from the LPs over it (a row is kept unless it clears the box by
+            more than this).
+        enclosure_vertex_pad: relative pad of first-order extents read from the
+            polytope's vertices (qhull rounding).
         max_coordinate_m: largest |coordinate| of a point or position read from a file.
         max_size_m: largest size, radius or length of a shape (FCL misbehaves beyond).
         min_size_m: smallest size, radius or length of a shape.
@@ -146,9 +151,11 @@ class Tolerances:
     enclosure_max_rotation: float = 1.0
     enclosure_strict: float = 1e-6
     enclosure_shrink: float = 1e-3
-    enclosure_converged: float = 1e-2
+    enclosure_converged: float = 2.5e-2
     enclosure_fit: float = 0.05
     enclosure_clip: float = 4.0
+    enclosure_prune: float = 1e-9
+    enclosure_vertex_pad: float = 1e-6
     max_coordinate_m: float = 1e4
     max_size_m: float = 1e3
     min_size_m: float = 1e-6

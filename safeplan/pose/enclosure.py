@@ -283,6 +283,9 @@ def _reach_in_box(
     )
     if rows is None:  # a row of (almost) no extent in u: leave it to the full LP
         return _reach_full(A, b, x_nom, T, F, clip, np.arange(n))
+    inside = _reach_inside_unit_box(rows[0], rows[1], 2 * F.shape[0], hints)
+    if inside is not None:
+        return inside
     values, _ = _axis_maxima(rows[0], rows[1], clip, 2 * F.shape[0], hints)
     values = np.maximum(values[:n], values[n:])  # nan stays nan
     reach = np.maximum(values, 0.0)
@@ -293,6 +296,46 @@ def _reach_in_box(
             return None
         reach[todo] = rest[todo]
     return reach
+
+
+def _reach_inside_unit_box(
+    A: np.ndarray, b: np.ndarray, n_always: int, hints: list | None
+) -> np.ndarray | None:
+    """``max |u_k|`` over ``{A u <= b}`` when a cheap LP proves that set inside ``|u| < 1``.
+
+    Over the unit box only the rows that reach into it matter (``|a|_1 >= b``; the
+    others hold at every point of it), typically a few percent of them. If the
+    maxima over ``{A u <= b, |u| <= 1}`` are all below ``1 - TOL.enclosure_strict``,
+    the convex set ``{A u <= b}`` cannot leave the box (a segment from a point inside
+    to one outside would cross the box's boundary within the set), so these are
+    its maxima over any larger box too. Otherwise (or with no verified LP answer)
+    None: the caller solves over every row. ``hints`` are translated both ways.
+    """
+    m, n = A.shape
+    reach_in = np.sum(np.abs(A), axis=1) * (1.0 + TOL.enclosure_prune) >= b
+    reach_in[:n_always] = True
+    idx = np.nonzero(reach_in)[0]
+    if idx.shape[0] < n or idx.shape[0] == m:
+        return None  # nothing to gain, or too few rows to bound the box
+    pos = np.full(m, -1)
+    pos[idx] = np.arange(idx.shape[0])
+
+    def down(h):
+        if h is None:
+            return None
+        if isinstance(h, (list, tuple)):
+            return [down(x) for x in h]
+        rows, codes = h[h >= 0], h[h < 0]
+        return np.concatenate([pos[rows[pos[rows] >= 0]], codes])
+
+    sub = [down(h) for h in hints] if hints is not None else None
+    values, _ = _axis_maxima(A[idx], b[idx], 1.0, n_always, sub)
+    reach = np.maximum(values[:n], values[n:])
+    if np.any(np.isnan(reach)) or not np.all(reach <= 1.0 - TOL.enclosure_strict):
+        return None
+    if hints is not None and sub is not None:
+        hints[:] = [None if h is None else np.concatenate([idx[h[h >= 0]], h[h < 0]]) for h in sub]
+    return np.maximum(reach, 0.0)
 
 
 def _reach_full(
@@ -592,11 +635,17 @@ def _initial_box(
     side: np.ndarray | None = None,
     hints: list | None = None,
     T0: np.ndarray | None = None,
+    within: np.ndarray | None = None,
+    unit: bool = False,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """A first trust region hugging the first-order polytope, else one from the bounds.
 
     The box's axes are the columns of ``T0`` (default :func:`_centroid_basis`),
-    scaled to the polytope's extents along them.
+    scaled to the polytope's extents along them. ``unit``: ``T0`` is a slab basis
+    whose slabs were measured on the polytope's vertices (:func:`_slab_basis`), so
+    its extents are 1 along every axis by construction and need no LP. ``within``:
+    a box ``x_nom + within u``, ``|u| <= 1``, known to hold the polytope (only the
+    rows that reach into it take part in the LPs).
 
     Returns:
         The trust region, and a box ``x_nom + T_fo u`` (``|u|_inf <= 1``) proven to
@@ -613,8 +662,10 @@ def _initial_box(
     T0 = _centroid_basis(batches, chart) if T0 is None else T0
     Ti = np.linalg.inv(T0)  # u = Ti xi
     reach = None
-    if side is not None and not F.shape[0]:
-        reach = _first_order_reach(P1, T0, side, hints)
+    if unit:
+        reach = np.full(n, 1.0 + TOL.enclosure_vertex_pad)
+    elif side is not None and not F.shape[0]:
+        reach = _first_order_reach(P1, T0, side, hints, within)
     if reach is None:
         try:
             if not P1.is_empty:
@@ -680,8 +731,6 @@ def _slab_basis(
         space, or neither vertices nor ``T`` are at hand) and whether ``h`` came
         from the vertices.
     """
-    from scipy.linalg import qr
-
     A, b, x0 = P1.A, P1.b, P1.x_nominal
     n = A.shape[1]
     if not _paired(A, side):
@@ -708,17 +757,48 @@ def _slab_basis(
     if np.count_nonzero(ok) < n:
         return None, exact
     M = N[ok] / h[ok, None]
-    _, R, piv = qr(M.T, mode="economic", pivoting=True)
-    diag = np.abs(np.diag(R))
+    piv, diag = _greedy_rows(M, n)
     if not diag[n - 1] > _FULL_RANK * max(float(diag[0]), 1.0):
         return None, exact
-    return np.linalg.inv(M[piv[:n]]), exact
+    return np.linalg.inv(M[piv]), exact
+
+
+def _greedy_rows(M: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ``n`` rows a column-pivoted QR of ``M.T`` picks first, and its diagonal.
+
+    Each step takes the row of largest norm orthogonal to those taken (Businger and
+    Golub's pivoting, which greedily maximises ``|det|`` of the rows taken); for a
+    handful of steps over thousands of rows this is far cheaper than LAPACK's
+    factorisation of the whole matrix.
+    """
+    R = np.array(M, dtype=float)
+    piv = np.empty(n, dtype=int)
+    diag = np.zeros(n)
+    for k in range(n):
+        norms = np.einsum("ij,ij->i", R, R)
+        norms[piv[:k]] = -1.0
+        j = int(np.argmax(norms))
+        piv[k], diag[k] = j, np.sqrt(max(norms[j], 0.0))
+        if diag[k] == 0.0:
+            break
+        q = R[j] / diag[k]
+        R -= np.outer(R @ q, q)
+        R -= np.outer(R @ q, q)  # once more, for orthogonality to rounding
+    return piv, diag
 
 
 def _first_order_reach(
-    P1: PosePolytope, T0: np.ndarray, side: np.ndarray, hints: list | None = None
+    P1: PosePolytope,
+    T0: np.ndarray,
+    side: np.ndarray,
+    hints: list | None = None,
+    within: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """(n,) ``max |u_k|`` over the first-order polytope, ``x = x_nom + T0 u``, by row generation.
+
+    With ``within`` (a box ``x_nom + within v``, ``|v| <= 1``, proven to hold the
+    polytope) the LPs take only the rows that reach into that box, plus the box's
+    own walls: that set is the polytope itself, the other rows holding all over it.
 
     The answer of ``P1.support(+-T0^-1)`` (LPs over every row) when that is sure to
     be an LP answer, else None (the caller asks ``P1``): every wall has its exact
@@ -738,7 +818,12 @@ def _first_order_reach(
     s_min, s_max = float(np.sqrt(max(ev[0], 0.0))), float(np.sqrt(max(ev[-1], 0.0)))
     if not s_min > _FULL_RANK * max(s_max, 1.0):
         return None
-    rows = _unit_rows(A @ T0, b - A @ x0)
+    Au, bu = A @ T0, b - A @ x0
+    if within is not None:
+        Wi = np.linalg.inv(within) @ T0  # v = Wi u
+        into = np.sum(np.abs(A @ within), axis=1) * (1.0 + TOL.enclosure_prune) >= bu
+        Au, bu = np.vstack([Au[into], Wi, -Wi]), np.concatenate([bu[into], np.ones(2 * n)])
+    rows = _unit_rows(Au, bu)
     if rows is None:
         return None
     scale = float(np.median(rows[1]))  # v = u / scale is of order one in the polytope
@@ -902,7 +987,7 @@ def guaranteed_polytope(
     # centroid; the better is searched from first, the other if it cannot close
     side = stack.side
     free = bool(F.shape[0])
-    slab, _ = _slab_basis(first_order, side, None) if not free else (None, False)
+    slab, exact = _slab_basis(first_order, side, None) if not free else (None, False)
     T_fo: np.ndarray | None = None  # a box proven to hold the first-order polytope
     if slab is not None:  # extents from the vertices: the slab box is the tighter
         bases: list[np.ndarray | tuple[np.ndarray, list] | None] = [slab, None]
@@ -914,7 +999,7 @@ def guaranteed_polytope(
         if slab is not None:
             hints_s: list = []
             T_s, T_fo_s = _initial_box(
-                first_order, batches, chart, length_scale, F, side, hints_s, slab
+                first_order, batches, chart, length_scale, F, side, hints_s, slab, T_fo
             )
             T_fo = T_fo if T_fo is not None else T_fo_s
             smaller = abs(np.linalg.det(T_s)) < abs(np.linalg.det(T_c))
@@ -926,7 +1011,16 @@ def guaranteed_polytope(
         else:
             hints = []  # active sets of the last LPs: the next ones start from them
             T, T_fo_b = _initial_box(
-                first_order, batches, chart, length_scale, F, side, hints, basis
+                first_order,
+                batches,
+                chart,
+                length_scale,
+                F,
+                side,
+                hints,
+                basis,
+                T_fo,
+                unit=exact and basis is slab,
             )
             T_fo = T_fo if T_fo is not None else T_fo_b
         hold = None if T_fo is None else (first_order.b, T_fo)

@@ -79,9 +79,8 @@ class Box:
 
     def sup_norm(self, G: np.ndarray) -> np.ndarray:
         """``max |G xi|`` over the box for matrices G (k, d, n), exact (a corner attains it)."""
-        GT = G @ self.T  # (k, d, n)
-        vals = np.einsum("kdn,cn->kcd", GT, self.corners)
-        return np.sqrt(np.max(np.sum(vals * vals, axis=-1), axis=-1))
+        vals = (G @ self.T) @ self.corners.T  # (k, d, corners), batched matrix products
+        return np.sqrt(np.max(np.einsum("kdc,kdc->kc", vals, vals), axis=-1))
 
     def sup_linear(self, g: np.ndarray) -> np.ndarray:
         """``max |g . xi|`` over the box for gradients g (..., n)."""
