@@ -25,6 +25,7 @@ from safeplan.io.values import (
     describe,
     read_direction,
     read_integer,
+    read_mapping,
     read_number,
     read_rotation,
     read_transform,
@@ -370,3 +371,12 @@ def test_check_keys_names_the_first_unknown_key():
         check_keys({"a": 1, "c": 2, "d": 3}, ("a", "b"), "scene")
     with pytest.raises(InvalidInputError, match=r'^unknown key "q" \(accepted: x, y\)$'):
         check_keys({"q": 1}, ["x", "y"], None, noun="key")
+
+
+def test_read_mapping_is_the_one_message_for_a_missing_mapping():
+    assert read_mapping({"a": 1}, "task", "a task file") == {"a": 1}
+    msg = r"^task: a task file must be a mapping, got \[1, 2\] \(a list of 2\)$"
+    with pytest.raises(InvalidInputError, match=msg):
+        read_mapping([1, 2], "task", "a task file")
+    with pytest.raises(InvalidInputError, match=r"must be a mapping with 'world', got"):
+        read_mapping(3, None, "a MoveIt scene", "with 'world'")

@@ -62,6 +62,7 @@ from safeplan.io.values import (
     describe,
     read_integer,
     read_keyed_vector,
+    read_mapping,
     read_number,
     read_vector,
     short_repr,
@@ -134,8 +135,7 @@ def _poses(obj: Mapping, key: str, count: int, where: str) -> list[np.ndarray]:
 
 
 def _primitive(prim: Any, where: str) -> Shape:
-    if not isinstance(prim, Mapping):
-        raise InvalidInputError(f"a primitive must be a mapping, got {describe(prim)}", where=where)
+    read_mapping(prim, where, "a primitive")
     check_keys(prim, ("type", "dimensions"), where)
     kind = prim.get("type")
     if isinstance(kind, int) and not isinstance(kind, bool):
@@ -219,8 +219,7 @@ def _inline_mesh(mesh: Mapping, where: str) -> Mesh:
 
 
 def _mesh(mesh: Any, where: str, base_dir: Path, package_dirs: Sequence[Path]) -> Shape:
-    if not isinstance(mesh, Mapping):
-        raise InvalidInputError(f"a mesh must be a mapping, got {describe(mesh)}", where=where)
+    read_mapping(mesh, where, "a mesh")
     check_keys(mesh, ("resource", "dimensions", "vertices", "triangles"), where)
     if "resource" in mesh:
         uri = mesh["resource"]
@@ -266,8 +265,7 @@ def scene_from_moveit(
     """
     base_dir = Path(base_dir)
     pkg_dirs = [Path(d) for d in package_dirs]
-    if not isinstance(doc, Mapping):
-        raise InvalidInputError("a MoveIt scene must be a mapping with 'world'")
+    read_mapping(doc, None, "a MoveIt scene", "with 'world'")
     robot_state: Any = None
     if "world" in doc:
         check_keys(doc, _PLANNING_SCENE_FIELDS, "scene", "PlanningScene field")
@@ -279,8 +277,7 @@ def scene_from_moveit(
                 where='scene, field "is_diff"',
             )
         world = doc["world"]
-        if not isinstance(world, Mapping):
-            raise InvalidInputError("'world' must be a mapping", where="scene")
+        read_mapping(world, "scene", 'field "world"')
         check_keys(world, _WORLD_FIELDS, "scene", prefix="world.")
         _check_octomap(world.get("octomap"))
         objects = world.get("collision_objects") or []
@@ -352,8 +349,7 @@ def _collision_object(
 
     ``counter[0]`` counts the shapes read so far (limited by ``TOL.max_scene_parts``).
     """
-    if not isinstance(obj, Mapping):
-        raise InvalidInputError(f"must be a mapping, got {describe(obj)}", where=where)
+    read_mapping(obj, where, "a collision object")
     oid = obj.get("id")
     if not isinstance(oid, str) or not oid.strip():
         raise InvalidInputError('missing or empty field "id"', where=where)
@@ -377,8 +373,7 @@ def _collision_object(
     if obj.get("planes"):
         raise InvalidInputError("planes are not supported (use a thin box)", where=where)
     header = obj.get("header") or {}
-    if not isinstance(header, Mapping):
-        raise InvalidInputError(f'field "header" must be a mapping, got {describe(header)}', where)
+    read_mapping(header, where, 'field "header"')
     frame = header.get("frame_id")
     if frame is not None and not isinstance(frame, str):
         raise InvalidInputError(
@@ -419,8 +414,7 @@ def _fixed_frames(items: Any) -> dict[str, np.ndarray]:
             raise InvalidInputError("needs a child_frame_id and a transform", where=where)
         check_keys(tf, ("header", "child_frame_id", "transform"), where)
         t = tf.get("transform") or {}
-        if not isinstance(t, Mapping):
-            raise InvalidInputError('"transform" must be a mapping', where=where)
+        read_mapping(t, where, 'field "transform"')
         frames[tf["child_frame_id"].lstrip("/")] = pose_matrix(
             t.get("translation"), t.get("rotation"), where, ("translation", "rotation")
         )
@@ -432,10 +426,7 @@ def _check_frame_parents(items: Any, scene_frame: str) -> None:
     for i, tf in enumerate(items or []):
         header = tf.get("header") or {}
         where = f"fixed_frame_transforms[{i}]"
-        if not isinstance(header, Mapping):
-            raise InvalidInputError(
-                f'field "header" must be a mapping, got {describe(header)}', where
-            )
+        read_mapping(header, where, 'field "header"')
         parent = header.get("frame_id")
         if parent is not None and not isinstance(parent, str):
             raise InvalidInputError(
@@ -464,8 +455,7 @@ def _check_octomap(value: Any) -> None:
     octomap = value.get("octomap", {})
     if octomap is None:
         return
-    if not isinstance(octomap, Mapping):
-        raise InvalidInputError(f'"octomap" must be a mapping, got {describe(octomap)}', where)
+    read_mapping(octomap, where, 'field "octomap"')
     data = octomap.get("data")
     if data is None or (isinstance(data, (list, str, bytes)) and len(data) == 0):
         return
@@ -574,8 +564,7 @@ def _collision_matrix(acm: Any) -> CollisionMatrix | None:
     if acm is None:
         return None
     where = 'scene, field "allowed_collision_matrix'
-    if not isinstance(acm, Mapping):
-        raise InvalidInputError(f"expected a mapping, got {describe(acm)}", where + '"')
+    read_mapping(acm, where + '"', "the matrix")
     check_keys(acm, _ACM_FIELDS, where + '"', "key")
     names = _names(acm.get("entry_names") or [], where + '.entry_names"')
     rows = acm.get("entry_values") or []

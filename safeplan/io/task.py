@@ -41,6 +41,7 @@ from safeplan.io.values import (
     check_keys,
     describe,
     read_integer,
+    read_mapping,
     read_number,
     read_vector,
     short_repr,
@@ -404,8 +405,7 @@ def _no_constraints(value, where: str, field: str) -> None:
     if value is None:
         return
     if field == "trajectory_constraints":
-        if not isinstance(value, Mapping):
-            raise InvalidInputError(f"expected a mapping, got {describe(value)}", where)
+        read_mapping(value, where, f'field "{field}"')
         _only(value, ("constraints",), where)
         if value.get("constraints"):
             raise InvalidInputError("trajectory constraints are not supported", where)
@@ -445,10 +445,7 @@ def _grasp(spec, base: Path, robot=None) -> Grasp:
     from safeplan.geometry import shape_from_spec
     from safeplan.io.scenario import load_scenario, scenario_from_dict
 
-    if not isinstance(spec, Mapping):
-        raise InvalidInputError(
-            "expected a mapping with link, object, sensing", where='field "grasp"'
-        )
+    read_mapping(spec, 'field "grasp"', "the grasp", "with link, object, sensing")
     check_keys(spec, _GRASP_FIELDS, 'field "grasp"')
     link = spec.get("link")
     if not isinstance(link, str) or not link:
@@ -501,8 +498,7 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
     from safeplan.margins import INFLATION_MODES
 
     base = Path(base_dir)
-    if not isinstance(doc, Mapping):
-        raise InvalidInputError("a task file must be a mapping", where=source or "task")
+    read_mapping(doc, source or "task", "a task file")
     check_keys(doc, _TASK_FIELDS, "task")
     if "robot" not in doc:
         raise InvalidInputError("missing", where='field "robot"')

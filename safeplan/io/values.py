@@ -51,6 +51,7 @@ __all__ = [
     "read_direction",
     "read_integer",
     "read_keyed_vector",
+    "read_mapping",
     "read_number",
     "read_rotation",
     "read_transform",
@@ -391,6 +392,21 @@ def check_count(count: int, limit: int, where: str, what: str) -> None:
 
 
 # ---------------------------------------------------------------------- keys
+def read_mapping(value: Any, where: str | None, what: str = "the value", hint: str = "") -> Mapping:
+    """``value`` if it is a mapping, else the one message of every reader.
+
+    ``what must be a mapping, got a list of 3 numbers`` (``hint`` adds what the
+    mapping holds: ``with an 'obstacles' list``).
+
+    Raises:
+        InvalidInputError: ``value`` is not a mapping.
+    """
+    if not isinstance(value, Mapping):
+        more = f" {hint}" if hint else ""
+        raise InvalidInputError(f"{what} must be a mapping{more}, got {describe(value)}", where)
+    return value
+
+
 def check_keys(
     mapping: Mapping,
     accepted: Sequence[str],
