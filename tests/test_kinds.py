@@ -146,3 +146,13 @@ def test_an_exactly_opposite_sensed_direction_has_the_largest_tilt():
     assert np.allclose(np.linalg.norm(w, axis=1), np.pi)
     assert np.allclose(np.sum(w * a, axis=1), 0.0)
     assert np.allclose(_rotvec_between(a, a), 0.0)
+
+
+def test_kind_models_are_abstract_until_every_method_is_given():
+    from safeplan.pose.kinds import KINDS, KindModel
+
+    with pytest.raises(TypeError, match="abstract"):
+        KindModel()  # type: ignore[abstract]
+    for model in KINDS.values():
+        assert isinstance(model, KindModel)
+        assert not getattr(type(model), "__abstractmethods__", frozenset())

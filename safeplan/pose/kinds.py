@@ -29,6 +29,7 @@ points and a scalar rotation.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -169,7 +170,7 @@ class Motion:
     tau: np.ndarray
 
 
-class KindModel:
+class KindModel(ABC):
     """Base of a feature kind. Subclasses fill the class attributes and four methods.
 
     Array arguments of the methods are stacked over the k features of the kind:
@@ -193,22 +194,23 @@ class KindModel:
         """Number of variables (the pose-space dimension)."""
         return len(self.sense) + len(self.symmetry)
 
+    @abstractmethod
     def motion(self, data: dict, R_y: np.ndarray, t_y: np.ndarray) -> Motion:
         """Per-variable rotation axes and point translations at reference poses."""
-        raise NotImplementedError
 
+    @abstractmethod
     def residual(self, data: dict, R: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Sense-variable values that pose ``(R, t)`` requires of each datum.
 
         ``R`` (d, d) and ``t`` (d,) give (k, m); stacks ``R`` (..., d, d) and
         ``t`` (..., d) give (..., k, m), one row block per pose.
         """
-        raise NotImplementedError
 
+    @abstractmethod
     def seed(self, data: dict, R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Exactly consistent poses (k, ...) near the single pose ``(R, t)``."""
-        raise NotImplementedError
 
+    @abstractmethod
     def enclosure(
         self, data: dict, eps: np.ndarray, R_nom: np.ndarray, t_nom: np.ndarray, box: Box
     ) -> tuple[list[Scalar], np.ndarray, np.ndarray]:
@@ -231,7 +233,6 @@ class KindModel:
         Returns:
             ``(models, lo, hi)``: m scalar models over the k features, and (k, m) bounds.
         """
-        raise NotImplementedError
 
     # ------------------------------------------------------------------ shared
     def apply(
