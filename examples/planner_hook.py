@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 
 from safeplan.io import load_task
-from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
+from safeplan.pipeline import prepare_grasp, run_task
 from safeplan.planning import SafetyChecker
 
 # the shipped demo: arm6, table + shelf, a box known from 6 contacts
 task = load_task(Path(str(resources.files("safeplan") / "data" / "demo" / "task.yaml")))
 grasp = prepare_grasp(task.grasp, "swept")  # pose bounds -> margins -> swept hull
-checker = SafetyChecker(task.robot, scene_obstacles(task.scene), grasp.attached)
+checker = SafetyChecker(task.robot, task.scene, grasp.attached)
 
 # a deliberately naive planner: straight line, else one random via-point at a time
 rng = np.random.default_rng(0)

@@ -9,16 +9,15 @@ This is where the stages meet (the only module that imports all of them)::
 A task comes from :func:`safeplan.io.load_task` (file format: :mod:`safeplan.io.task`);
 :func:`run_task` plans it, :func:`prepare_grasp` stops before planning (for a planner
 of your own: pass ``PreparedGrasp.attached`` to :class:`~safeplan.planning.SafetyChecker`).
-Planning itself knows only robots and convex geometry; the scene's shapes become
-planning obstacles in :func:`scene_obstacles`. docs/architecture.md shows the layers.
+Planning itself knows only robots and geometry shapes; it takes the scene's
+obstacles (:class:`~safeplan.geometry.Obstacle`, the same values the clearance check
+reads) as they are. docs/architecture.md shows the layers.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
-
-import numpy as np
 
 from safeplan.io.task import Grasp, Task
 from safeplan.margins import MarginModel, inflate
@@ -103,18 +102,12 @@ class TaskRun:
 
 
 def scene_obstacles(scene) -> tuple:
-    """Planning obstacles (convex hull vertices, scene frame) of a scene (or None)."""
-    from safeplan.planning import Obstacle
+    """The obstacles of a scene (or ``()`` for None), as the planner takes them.
 
-    if scene is None:
-        return ()
-    out = []
-    for ob in scene.obstacles:
-        for i, (shape, T) in enumerate(ob.convex_parts()):
-            name = ob.name if i == 0 else f"{ob.name}#{i}"
-            # curved primitives by circumscribed hulls: FCL's polytope distances are exact
-            out.append(Obstacle(name, np.asarray(shape.hull_vertices(), float), T, ob.name))
-    return tuple(out)
+    Kept for callers written before :class:`~safeplan.planning.SafetyChecker` took a
+    ``Scene`` itself: both see the same :class:`~safeplan.geometry.Obstacle` values.
+    """
+    return () if scene is None else tuple(scene.obstacles)
 
 
 def prepare_grasp(
@@ -141,7 +134,7 @@ def prepare_grasp(
     attached = AttachedObject(
         grasp.link,
         pb.nominal.homogeneous(),
-        [np.asarray(p.hull_vertices(), float) for p in geo.pieces],
+        list(geo.pieces),
         touching=grasp.touching,
     )
     return PreparedGrasp(pb, model, geo, attached)
@@ -161,9 +154,7 @@ def run_task(
     mode = inflation or task.inflation
     method = method or task.method
     grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
-    checker = SafetyChecker(
-        task.robot, scene_obstacles(task.scene), grasp.attached if grasp else None
-    )
+    checker = SafetyChecker(task.robot, task.scene, grasp.attached if grasp else None)
     result = plan(
         checker,
         task.start,

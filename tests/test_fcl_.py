@@ -5,12 +5,14 @@ import numpy as np
 import pytest
 
 from safeplan.adapters import fcl_
-from safeplan.planning.bodies import shape_polytope
+from safeplan.errors import InvalidInputError
+from safeplan.geometry import Box, Cone, Cylinder, Mesh, Sphere
+from safeplan.geometry.circumscribe import circle_excess
 
 
 def test_signed_distance_matches_a_fresh_fcl_query_and_shares_nothing():
     rng = np.random.default_rng(5)
-    a = fcl_.collision_object(fcl_.convex(shape_polytope("cylinder", [0.05, 0.3])))
+    a = fcl_.collision_object(fcl_.convex(Cylinder(0.05, 0.3).hull_vertices()))
     b = fcl_.collision_object(fcl_.box([0.3, 0.2, 0.05]))
     req = fcl.DistanceRequest(enable_nearest_points=False, enable_signed_distance=True)
     signs = set()
@@ -106,18 +108,55 @@ def _cylinder_sdf(P, r, length):
 
 
 def test_cylinder_distances_never_exceed_the_truth():
-    # the proxy is the circumscribed 32-gon prism: at most r (1 / cos(pi / 32) - 1) too small
+    # the proxy is the cylinder's circumscribed 32-gon prism: at most r (1 / cos(pi / 32) - 1)
+    # too small
     rng = np.random.default_rng(42)
-    slack = 1.0 / np.cos(np.pi / fcl_.CURVED_PROXY_SIDES) - 1.0
+    slack = circle_excess()
     for _ in range(300):
         r, length = 10 ** rng.uniform(-2, 3, 2)
-        cyl = fcl_.collision_object(fcl_.cylinder(r, length))
+        cyl = fcl_.shape_object(Cylinder(r, length))
         ball_r = 10 ** rng.uniform(-3, 2)
         c = rng.normal(size=3) * rng.choice([0.01, r, length])
         ball = fcl_.collision_object(fcl_.sphere(ball_r), _rigid(np.eye(3), c))
         exact = float(_cylinder_sdf(c[None], r, length)[0]) - ball_r
         got = fcl_.signed_distance(ball, cyl)
         assert exact - slack * r - 1e-9 * (r + length) <= got <= exact + 1e-9 * (r + length)
+
+
+def test_curved_proxies_are_the_shapes_own_polytopes():
+    # one rule: the distance proxy of a cylinder or a cone is its hull_vertices(), the
+    # polytope the planner's piece of the same shape has
+    for shape in (Cylinder(0.05, 0.3), Cone(0.04, 0.1)):
+        obj = fcl_.shape_object(shape)
+        ((_, planner_vertices),) = fcl_.polytope_pieces(shape)
+        probe = fcl_.collision_object(fcl_.box([0.01, 0.01, 0.01]))
+        proxy = fcl_.collision_object(fcl_.convex(planner_vertices))
+        for t in ([0.2, 0.0, 0.0], [0.07, 0.07, 0.05], [0.0, 0.0, 0.4]):
+            fcl_.set_pose(probe, np.eye(3), np.array(t))
+            assert fcl_.signed_distance(probe, obj) == fcl_.signed_distance(probe, proxy)
+        assert sorted(map(tuple, planner_vertices)) == sorted(map(tuple, shape.hull_vertices()))
+
+
+def test_a_bare_fcl_cylinder_gets_the_same_proxy_as_the_shape():
+    probe = fcl_.collision_object(fcl_.box([0.01, 0.01, 0.01]))
+    fcl_.set_pose(probe, np.eye(3), np.array([0.08, 0.05, 0.02]))
+    for bare, shape in (
+        (fcl_.cylinder(0.1, 0.2), Cylinder(0.1, 0.2)),
+        (fcl_.cone(0.1, 0.2), Cone(0.1, 0.2)),
+    ):
+        d_bare = fcl_.signed_distance(probe, fcl_.collision_object(bare))
+        assert d_bare == fcl_.signed_distance(probe, fcl_.shape_object(shape))
+    with pytest.raises(InvalidInputError, match="radius"):
+        fcl_.collision_object(fcl_.cylinder(0.0, 0.2))
+
+
+def test_polytope_pieces_of_a_box_and_a_sphere():
+    ((geometry, corners),) = fcl_.polytope_pieces(Box((0.1, 0.2, 0.3)))
+    assert fcl_.describe(geometry) == ("box", (0.1, 0.2, 0.3))
+    assert np.allclose(np.abs(corners), [0.05, 0.1, 0.15])
+    ((_, vertices),) = fcl_.polytope_pieces(Sphere(0.1))
+    assert len(vertices) == len(Sphere(0.1).hull_vertices())
+    assert fcl_.describe(fcl_.shape_geometry(Mesh.from_points(corners)))[0] == "opaque"
 
 
 def test_a_plain_sphere_probe_is_not_proxied():

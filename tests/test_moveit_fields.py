@@ -23,9 +23,10 @@ from safeplan.adapters import fcl_
 from safeplan.cli import main
 from safeplan.collision import load_scene
 from safeplan.errors import InvalidInputError, PlanningError, SafeplanWarning
+from safeplan.geometry import Box, Capsule, Cone, Cylinder, Mesh, Sphere
 from safeplan.io import load_motion_request, load_task, read_motion_request, scene_from_moveit
 from safeplan.pipeline import scene_obstacles
-from safeplan.planning.bodies import AttachedObject, scaled_padded_piece, shape_polytope
+from safeplan.planning.bodies import AttachedObject, scaled_padded_piece
 from safeplan.planning.hook import SafetyChecker
 from safeplan.planning.robot_model import RobotModel
 
@@ -174,25 +175,21 @@ def test_a_padded_link_the_robot_lacks_is_named_with_the_robot_links(tmp_path):
 @pytest.mark.parametrize("kind", ["box", "sphere", "cylinder", "capsule", "cone", "convex"])
 def test_scaled_padded_pieces_contain_the_minkowski_sum(kind):
     rng = np.random.default_rng(7)
-    params = {
-        "box": (0.2, 0.1, 0.05),
-        "sphere": (0.04,),
-        "cylinder": (0.03, 0.2),
-        "capsule": (0.03, 0.2),
-        "cone": (0.05, 0.1),
-        "convex": (),
-    }[kind]
-    verts = (
-        rng.normal(size=(30, 3)) * [0.1, 0.05, 0.02] + [0.3, 0.0, 0.1] if kind == "convex" else None
-    )
+    verts = rng.normal(size=(30, 3)) * [0.1, 0.05, 0.02] + [0.3, 0.0, 0.1]
+    shape = {
+        "box": lambda: Box((0.2, 0.1, 0.05)),
+        "sphere": lambda: Sphere(0.04),
+        "cylinder": lambda: Cylinder(0.03, 0.2),
+        "capsule": lambda: Capsule(0.03, 0.2),
+        "cone": lambda: Cone(0.05, 0.1),
+        "convex": lambda: Mesh.from_points(verts),
+    }[kind]()
     centre = np.array([0.25, 0.01, 0.1]) if kind == "convex" else np.zeros(3)
     scale, pad = 1.3, 0.02
-    piece = scaled_padded_piece(
-        kind, params, verts, scale, pad, centre if kind == "convex" else None
-    )
+    piece = scaled_padded_piece(shape, scale, pad, centre if kind == "convex" else None)
     # points of the shape (its circumscribed polytope, which contains it), scaled, then
     # moved by pad in random directions: all inside the piece's hull
-    pts = verts if kind == "convex" else shape_polytope(kind, params)
+    pts = shape.hull_vertices()
     pts = centre + scale * (pts - centre)
     u = rng.normal(size=(len(pts), 3))
     moved = pts + pad * u / np.linalg.norm(u, axis=1, keepdims=True)

@@ -72,6 +72,9 @@ MAY_IMPORT = {
     "planning": {"adapters", "geometry"},
 }
 _LEAVES = {"errors", "tolerances", "io.files", "io.values", "io.yaml_"}
+#: the geometry stage's shape values, which adapters may build (Pinocchio's link shapes)
+#: or read (FCL); nothing else of a stage
+SHAPE_MODULES = {"safeplan.geometry.shapes"}
 
 
 def _stage_of(module: str) -> str:
@@ -89,6 +92,8 @@ def test_a_stage_imports_only_earlier_stages(stage):
     bad = []
     for path in sorted((ROOT / "safeplan" / stage).rglob("*.py")):
         for module in _safeplan_imports(path):
+            if stage == "adapters" and module in SHAPE_MODULES:
+                continue
             if _stage_of(module) not in allowed:
                 bad.append(f"{path.relative_to(ROOT)} imports {module}")
     assert not bad, "\n".join(bad)

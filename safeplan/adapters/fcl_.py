@@ -18,12 +18,20 @@ made by :func:`collision_object` for curved shapes carry a *proxy* that
   inside, the depth grows by ``r``, since the support function grows by ``r`` in
   every direction). The proxy is the point or the segment and the radius is
   subtracted: exact, and as fast as a polytope query.
-- a cylinder or a cone is replaced by its circumscribed polytope (a prism or a
-  pyramid over a ``CURVED_PROXY_SIDES``-gon whose edges touch the circle). The
-  polytope contains the shape and lies within ``r (1 / cos(pi / n) - 1)``
-  (0.48 % of the radius ``r`` for 32 sides) of it, so the signed distance
-  returned is at most that much *smaller* than the true one, never larger (FCL's
-  own answer for curved shapes was up to ~1.5 % too large).
+- a cylinder or a cone is replaced by its circumscribed polytope: the shape's own
+  ``hull_vertices()`` (:mod:`safeplan.geometry.circumscribe`, the one polygonisation
+  rule, which the planner's pieces use too: a prism or a pyramid over a 32-gon whose
+  edges touch the circle). The polytope contains the shape and lies within
+  ``r (1 / cos(pi / 32) - 1)`` (0.48 % of the radius ``r``) of it, so the signed
+  distance returned is at most that much *smaller* than the true one, never larger
+  (FCL's own answer for curved shapes was up to ~1.5 % too large).
+
+Geometry shapes (:mod:`safeplan.geometry`) become FCL objects here and nowhere else:
+:func:`shape_geometry` (the exact primitive), :func:`shape_object` (a collision object
+with its distance proxy) and :func:`polytope_pieces` (the planner's convex pieces).
+Shapes are read by their ``kind`` and fields; only a bare FCL cylinder or cone
+handed to :func:`collision_object` makes the geometry shape of its sizes for its
+polytope (a lazy import of :mod:`safeplan.geometry.shapes`).
 
 Collision tests (:func:`collide`) keep the real shapes: FCL's boolean test
 returns at once for any size.
@@ -32,13 +40,13 @@ returns at once for any size.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import fcl
 import numpy as np
 from scipy.spatial import ConvexHull
 
 __all__ = [
-    "CURVED_PROXY_SIDES",
     "DistanceResult",
     "box",
     "capsule",
@@ -51,8 +59,11 @@ __all__ = [
     "distance",
     "is_geometry",
     "point_distances",
+    "polytope_pieces",
     "set_pose",
     "set_transform",
+    "shape_geometry",
+    "shape_object",
     "signed_distance",
     "sphere",
 ]
@@ -92,6 +103,11 @@ def capsule(radius: float, length: float) -> fcl.CollisionGeometry:
 
 def convex(points) -> fcl.CollisionGeometry:
     """FCL ``Convex`` of the convex hull of ``points`` (k, 3), in the geometry frame."""
+    return _convex_with_vertices(points)[0]
+
+
+def _convex_with_vertices(points) -> tuple[fcl.CollisionGeometry, np.ndarray]:
+    """FCL ``Convex`` of the hull of ``points`` (k, 3) and the hull's (m, 3) vertices."""
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     hull = ConvexHull(pts)
     verts = pts[hull.vertices]
@@ -103,7 +119,7 @@ def convex(points) -> fcl.CollisionGeometry:
     inward = np.einsum("ij,ij->i", np.cross(b - a, c - a), hull.equations[:, :3]) < 0.0
     tri[inward, 1], tri[inward, 2] = tri[inward, 2], tri[inward, 1].copy()
     faces = np.hstack([np.full((len(tri), 1), 3, dtype=np.int64), tri]).reshape(-1)
-    return fcl.Convex(verts, len(tri), faces)
+    return fcl.Convex(verts, len(tri), faces), verts
 
 
 class _ProxiedObject(fcl.CollisionObject):
@@ -117,42 +133,45 @@ class _ProxiedObject(fcl.CollisionObject):
     """
 
 
-#: sides of the polygon circumscribing the circles of cylinders and cones for distances
-CURVED_PROXY_SIDES = 32
+def _proxy_of(
+    geometry: fcl.CollisionGeometry, polytope: np.ndarray | None
+) -> tuple[fcl.CollisionGeometry, float] | None:
+    """``(proxy geometry, radius)`` of a curved shape (see the module docstring), else None.
 
-
-def _circumscribed_ring(radius: float, sides: int) -> np.ndarray:
-    """(sides, 2) corners of a regular polygon whose edges touch the circle of ``radius``."""
-    ang = (np.arange(sides) + 0.5) * (2.0 * np.pi / sides)
-    return np.stack([np.cos(ang), np.sin(ang)], axis=1) * (radius / np.cos(np.pi / sides))
-
-
-def _proxy_of(geometry: fcl.CollisionGeometry) -> tuple[fcl.CollisionGeometry, float] | None:
-    """``(proxy geometry, radius)`` of a curved shape (see the module docstring), else None."""
+    ``polytope``: (k, 3) vertices of the circumscribed polytope of a cylinder or a cone.
+    """
     if isinstance(geometry, fcl.Sphere) and geometry.radius > 0.0:
         return fcl.Sphere(0.0), float(geometry.radius)
     if isinstance(geometry, fcl.Capsule) and geometry.radius > 0.0:
         return fcl.Capsule(0.0, float(geometry.lz)), float(geometry.radius)
     if isinstance(geometry, fcl.Cylinder | fcl.Cone):
-        ring = _circumscribed_ring(float(geometry.radius), CURVED_PROXY_SIDES)
-        half = 0.5 * float(geometry.lz)
-        base = np.column_stack([ring, np.full(len(ring), -half)])
-        if isinstance(geometry, fcl.Cone):
-            top = np.array([[0.0, 0.0, half]])
-        else:
-            top = np.column_stack([ring, np.full(len(ring), half)])
-        return convex(np.vstack([base, top])), 0.0
+        if polytope is None:
+            # a bare FCL primitive: the geometry shape of the same sizes has the polytope
+            from safeplan.geometry.shapes import Cone, Cylinder
+
+            cls = Cone if isinstance(geometry, fcl.Cone) else Cylinder
+            polytope = cls(float(geometry.radius), float(geometry.lz)).hull_vertices()
+        return convex(polytope), 0.0
     return None
 
 
-def collision_object(geometry: fcl.CollisionGeometry, T=None) -> fcl.CollisionObject:
+def collision_object(
+    geometry: fcl.CollisionGeometry, T=None, polytope: np.ndarray | None = None
+) -> fcl.CollisionObject:
     """Wrap ``geometry`` in an ``fcl.CollisionObject`` at 4x4 pose ``T`` (identity default).
 
     Spheres, capsules, cylinders and cones get an object that also carries a
     proxy, so that :func:`distance` and :func:`signed_distance` never hand a
-    curved shape to FCL's signed distance (see the module docstring).
+    curved shape to FCL's signed distance (see the module docstring). A cylinder's
+    or a cone's proxy is ``polytope`` ((k, 3) vertices of a polytope containing it;
+    :func:`shape_object` passes the shape's ``hull_vertices()``), by default the
+    ``hull_vertices()`` of the geometry shape of the same sizes.
+
+    Raises:
+        InvalidInputError: a cylinder or a cone whose sizes no geometry shape accepts
+            (``TOL.min_size_m`` to ``TOL.max_size_m``).
     """
-    proxy = _proxy_of(geometry)
+    proxy = _proxy_of(geometry, polytope)
     if proxy is None:
         obj = fcl.CollisionObject(geometry, fcl.Transform())
     else:
@@ -162,6 +181,55 @@ def collision_object(geometry: fcl.CollisionGeometry, T=None) -> fcl.CollisionOb
     if T is not None:
         set_transform(obj, T)
     return obj
+
+
+def shape_geometry(shape: Any) -> fcl.CollisionGeometry:
+    """The FCL geometry of a convex geometry shape (:mod:`safeplan.geometry`).
+
+    Boxes, spheres, cylinders, cones and capsules become FCL's primitives of the same
+    sizes; a mesh becomes the ``Convex`` of its hull (FCL distances are wrong for
+    ``BVHModel``).
+    """
+    kind = shape.kind
+    if kind == "box":
+        return box(shape.size)
+    if kind == "sphere":
+        return sphere(shape.radius)
+    if kind == "cylinder":
+        return cylinder(shape.radius, shape.length)
+    if kind == "cone":
+        return cone(shape.radius, shape.length)
+    if kind == "capsule":
+        return capsule(shape.radius, shape.length)
+    return convex(shape.hull_vertices())
+
+
+def shape_object(shape: Any, T=None) -> fcl.CollisionObject:
+    """Collision object of a convex geometry shape at 4x4 pose ``T``.
+
+    The real shape for :func:`collide`; distances through the proxies of the module
+    docstring, a cylinder's and a cone's being the shape's own circumscribed polytope.
+    """
+    curved = shape.kind in ("cylinder", "cone")
+    return collision_object(shape_geometry(shape), T, shape.hull_vertices() if curved else None)
+
+
+def polytope_pieces(shape: Any) -> tuple[tuple[fcl.CollisionGeometry, np.ndarray], ...]:
+    """The planner's convex pieces of a geometry shape: ``(FCL geometry, (k, 3) vertices)``.
+
+    A box is FCL's box with its 8 corners. Every other shape is one ``fcl.Convex`` per
+    convex piece (``shape.convex_pieces()``): for curved primitives their circumscribed
+    polytope (the rule of :mod:`safeplan.geometry.circumscribe`, the one
+    :func:`shape_object` measures cylinders and cones on), for meshes their hull or
+    their convex decomposition. The vertices are those of each piece's hull.
+    """
+    if shape.kind == "box":
+        return ((box(shape.size), np.asarray(shape.hull_vertices(), dtype=float)),)
+    out = []
+    for points in shape.convex_pieces():
+        geometry, vertices = _convex_with_vertices(points)
+        out.append((geometry, vertices))
+    return tuple(out)
 
 
 def _measured(obj: fcl.CollisionObject) -> tuple[fcl.CollisionObject, float]:

@@ -1,9 +1,11 @@
 """Thin adapter around Pinocchio: load a URDF + SRDF, joint data, forward kinematics.
 
-Everything that leaves this module is plain Python or numpy: joint and frame
-descriptions, collision shapes as ``(kind, params)`` or convex-hull vertices,
-and 4x4 homogeneous transforms. Pinocchio's models and data stay inside
-:class:`Kinematics`.
+Everything that leaves this module is plain Python, numpy or safeplan values: joint
+and frame descriptions, collision shapes as :mod:`safeplan.geometry` shapes (``Box``,
+``Sphere``, ``Cylinder``, ``Capsule``, ``Cone``; a mesh as the convex ``Mesh`` of its
+hull) and 4x4 homogeneous transforms. This is where a backend's data become safeplan
+values, so, unlike the other adapters, it imports the geometry stage's shapes.
+Pinocchio's models and data stay inside :class:`Kinematics`.
 
 Conventions (Pinocchio's): joint 0 is the fixed base ("universe"); joint ``i``
 has its frame at ``T_world_joint[i] = T_world_joint[parent] @ T_parent_joint @ X(q_i)``
@@ -26,7 +28,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
-from safeplan.errors import PlanningError
+from safeplan.errors import InvalidInputError, PlanningError
+from safeplan.geometry.shapes import Box, Capsule, Cone, Cylinder, Mesh, Shape, Sphere
 from safeplan.tolerances import TOL
 
 __all__ = [
@@ -73,22 +76,18 @@ class GeometryInfo:
         link: name of the URDF link it belongs to.
         joint: index of the joint that moves it (0 = fixed base).
         T_joint_geometry: (4, 4) placement of the geometry frame in the joint frame.
-        kind: ``"box"``, ``"sphere"``, ``"cylinder"``, ``"capsule"``, ``"cone"`` or
-            ``"convex"`` (meshes become convex hulls).
-        params: box ``(sx, sy, sz)`` full sizes; sphere ``(r,)``; cylinder, capsule and
-            cone ``(r, length)`` along the geometry's z axis; empty for ``"convex"``.
-        vertices: (k, 3) hull vertices in the geometry frame for ``"convex"``, else None.
-        mesh_centroid: (3,) mean of all the mesh's vertices for ``"convex"`` (the centre
-            MoveIt scales a mesh about), else None.
+        shape: the geometry in its frame: a ``Box``, ``Sphere``, ``Cylinder``, ``Capsule``
+            or ``Cone`` (along the frame's z axis, centred), or for a mesh the convex
+            ``Mesh`` of its hull.
+        mesh_centroid: (3,) mean of all the mesh's vertices for a mesh (the centre MoveIt
+            scales a mesh about), else None.
     """
 
     name: str
     link: str
     joint: int
     T_joint_geometry: np.ndarray
-    kind: str
-    params: tuple[float, ...]
-    vertices: np.ndarray | None
+    shape: Shape
     mesh_centroid: np.ndarray | None = None
 
 
@@ -341,43 +340,45 @@ def _joint_infos(model, data) -> tuple[JointInfo, ...]:
 def _geometry_info(model, gobj) -> GeometryInfo:
     geom = gobj.geometry
     link = str(model.frames[gobj.parentFrame].name)
-    vertices = centroid = None
-    if hasattr(geom, "halfSide"):
-        kind, params = "box", tuple(2.0 * float(v) for v in geom.halfSide)
-    elif type(geom).__name__ == "Sphere":
-        kind, params = "sphere", (float(geom.radius),)
-    elif type(geom).__name__ in ("Cylinder", "Capsule", "Cone"):
-        kind = type(geom).__name__.lower()
-        params = (float(geom.radius), 2.0 * float(geom.halfLength))
-    elif hasattr(geom, "vertices") or hasattr(geom, "points"):
-        raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
-        kind, params = "convex", ()
-        points = np.asarray(raw, dtype=float).reshape(-1, 3)
-        vertices = _hull_vertices(points, gobj.name)
-        centroid = _readonly(points.mean(axis=0))
-    else:
-        raise PlanningError(
-            f"link {link!r}: collision geometry {gobj.name!r} of type "
-            f"{type(geom).__name__} is not supported"
-        )
+    kind = type(geom).__name__
+    centroid = None
+    shape: Shape
+    try:
+        if hasattr(geom, "halfSide"):
+            hx, hy, hz = (2.0 * float(v) for v in geom.halfSide)
+            shape = Box((hx, hy, hz))
+        elif kind == "Sphere":
+            shape = Sphere(float(geom.radius))
+        elif kind in ("Cylinder", "Capsule", "Cone"):
+            cls = {"Cylinder": Cylinder, "Capsule": Capsule, "Cone": Cone}[kind]
+            shape = cls(float(geom.radius), 2.0 * float(geom.halfLength))
+        elif hasattr(geom, "vertices") or hasattr(geom, "points"):
+            raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
+            points = np.asarray(raw, dtype=float).reshape(-1, 3)
+            shape = _hull_mesh(points, gobj.name)
+            centroid = _readonly(points.mean(axis=0))
+        else:
+            raise PlanningError(
+                f"link {link!r}: collision geometry {gobj.name!r} of type {kind} is not supported"
+            )
+    except InvalidInputError as exc:
+        raise PlanningError(f"link {link!r}: collision geometry {gobj.name!r}: {exc}") from exc
     return GeometryInfo(
         name=str(gobj.name),
         link=link,
         joint=int(gobj.parentJoint),
         T_joint_geometry=_readonly(gobj.placement.homogeneous),
-        kind=kind,
-        params=params,
-        vertices=vertices,
+        shape=shape,
         mesh_centroid=centroid,
     )
 
 
-def _hull_vertices(points: np.ndarray, name: str) -> np.ndarray:
+def _hull_mesh(points: np.ndarray, name: str) -> Mesh:
     try:
         hull = ConvexHull(points)
     except (QhullError, ValueError) as exc:
         raise PlanningError(f"collision mesh {name!r} is degenerate (flat or empty)") from exc
-    return _readonly(points[hull.vertices])
+    return Mesh.from_points(points[hull.vertices], source=f"collision mesh {name!r}")
 
 
 def _readonly(a) -> np.ndarray:

@@ -145,7 +145,7 @@ def run_at(args: argparse.Namespace) -> int:
     """``check TASK --at ...``: print the report; 0 when safe, 1 otherwise."""
     from safeplan.collision import check_clearance, load_scene
     from safeplan.io import load_task
-    from safeplan.pipeline import prepare_grasp, scene_obstacles
+    from safeplan.pipeline import prepare_grasp
     from safeplan.planning.hook import SafetyChecker
 
     if args.pose is not None:
@@ -169,9 +169,7 @@ def run_at(args: argparse.Namespace) -> int:
     grasp = None
     if task.grasp is not None:
         grasp = prepare_grasp(task.grasp, task.inflation, method)
-    checker = SafetyChecker(
-        task.robot, scene_obstacles(scene), grasp.attached if grasp is not None else None
-    )
+    checker = SafetyChecker(task.robot, scene, grasp.attached if grasp is not None else None)
     rc = robot_check(checker, q)
     report = None
     if grasp is not None:

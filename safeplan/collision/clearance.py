@@ -222,7 +222,7 @@ def check_clearance(
     # reference frame rotation: R_world_obj = R_world_ref R_nom
     R_ref_world = model.R_nominal @ T_obj[:3, :3].T
     shape = model.shape
-    hull_geom = fcl_.collision_object(shape.fcl_geometry(), T_obj)
+    hull_geom = fcl_.shape_object(shape, T_obj)
     nominal_pieces = None if shape.is_convex else inflate(model, "none").pieces
     swept_cache: list[SweptHull] = [swept] if swept is not None else []
 
@@ -244,11 +244,16 @@ def check_clearance(
 
         return score
 
+    for obstacle in scene.obstacles:
+        if obstacle.opaque:
+            raise InvalidInputError(
+                "has an opaque FCL geometry; the clearance check needs geometry shapes "
+                "(their support functions)",
+                f"obstacle {obstacle.name!r}",
+            )
     results = []
     for obstacle in scene.obstacles:
-        parts = [
-            (s, T, fcl_.collision_object(s.fcl_geometry(), T)) for s, T in obstacle.convex_parts()
-        ]
+        parts = [(s, T, fcl_.shape_object(s, T)) for s, T in obstacle.convex_parts()]
         best: ObstacleClearance | None = None
         failed = []
         colliding = False
@@ -266,7 +271,7 @@ def check_clearance(
             if gap <= 0.0 and (
                 shape.is_convex
                 or any(
-                    fcl_.collide(fcl_.collision_object(p.fcl_geometry(), T_obj), geom)
+                    fcl_.collide(fcl_.shape_object(p, T_obj), geom)
                     for p in cast("tuple[Shape, ...]", nominal_pieces)  # set when not convex
                 )
             ):
@@ -302,9 +307,7 @@ def check_clearance(
         proven = True
         for s, T, geom in failed:
             for piece_pts, piece in zip(sw.pieces, sw.shapes(), strict=True):
-                res, n_fcl = _separation(
-                    fcl_, fcl_.collision_object(piece.fcl_geometry(), T_obj), geom
-                )
+                res, n_fcl = _separation(fcl_, fcl_.shape_object(piece, T_obj), geom)
 
                 def gap_of(N, s=s, T=T, piece_pts=piece_pts):
                     return -_support_world(s, T, -N) - _points_support_world(piece_pts, T_obj, N)

@@ -38,7 +38,8 @@ from typing import Any
 import numpy as np
 
 from safeplan.errors import InvalidInputError
-from safeplan.geometry.shapes import SHAPE_KINDS, Mesh, Shape, shape_from_spec
+from safeplan.geometry.obstacle import Obstacle
+from safeplan.geometry.shapes import SHAPE_KINDS, Shape, shape_from_spec
 from safeplan.io.values import (
     NUMBER,
     at_field,
@@ -60,34 +61,6 @@ __all__ = [
     "pose_matrix",
     "scene_from_dict",
 ]
-
-
-@dataclass(frozen=True, eq=False)
-class Obstacle:
-    """A named obstacle made of one or more shapes.
-
-    Attributes:
-        name: unique name (MoveIt: the object ``id``).
-        parts: ``(shape, T_scene_part)`` pairs, each (4, 4) pose in the scene frame.
-    """
-
-    name: str
-    parts: tuple[tuple[Shape, np.ndarray], ...]
-
-    def convex_parts(self) -> tuple[tuple[Shape, np.ndarray], ...]:
-        """Convex ``(shape, T_scene_part)`` pieces covering the obstacle.
-
-        Non-convex meshes are split by coacd when installed, else replaced by their
-        hull (which covers them: the safe side).
-        """
-        out = []
-        for shape, T in self.parts:
-            if shape.is_convex:
-                out.append((shape, T))
-            else:
-                for piece in shape.convex_pieces():
-                    out.append((Mesh.from_points(piece, source=f"piece of {self.name}"), T))
-        return tuple(out)
 
 
 @dataclass(frozen=True, eq=False)

@@ -32,7 +32,7 @@ import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 from typing import Any, ClassVar, cast
 
@@ -40,6 +40,13 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, MissingExtraError
+from safeplan.geometry.circumscribe import (
+    CIRCLE_SIDES,
+    GROW_POINTS,
+    SPHERE_POINTS,
+    circumscribed_ball,
+    circumscribed_polygon,
+)
 from safeplan.io.files import is_file
 from safeplan.io.values import (
     SCALE,
@@ -54,10 +61,7 @@ from safeplan.io.values import (
 from safeplan.tolerances import TOL
 
 __all__ = [
-    "GROW_HULL_POINTS",
-    "HULL_SEGMENTS",
     "SHAPE_KINDS",
-    "SPHERE_HULL_POINTS",
     "Box",
     "Capsule",
     "Cone",
@@ -70,13 +74,6 @@ __all__ = [
     "validate_mesh_vertices",
 ]
 
-#: sides of the polygon circumscribing the circles of cylinders and cones
-HULL_SEGMENTS = 32
-#: points of the polyhedron circumscribing spheres and capsule caps (circumradius +0.75 %)
-SPHERE_HULL_POINTS = 500
-#: points of the polyhedron used to grow hulls by a small pad (circumradius +9.6 %)
-GROW_HULL_POINTS = 42
-
 
 def _as_directions(u: ArrayLike) -> tuple[np.ndarray, bool]:
     """(k, 3) float array from (3,) or (k, 3) input; flag whether it was a single vector."""
@@ -87,35 +84,6 @@ def _as_directions(u: ArrayLike) -> tuple[np.ndarray, bool]:
 
 def _out(values: np.ndarray, single: bool) -> float | np.ndarray:
     return float(values[0]) if single else values
-
-
-@lru_cache(maxsize=8)
-def _circumscribed_polygon(segments: int) -> np.ndarray:
-    """(segments, 2) vertices of a regular polygon whose edges touch the unit circle."""
-    ang = (np.arange(segments) + 0.5) * (2.0 * np.pi / segments)
-    pts = np.stack([np.cos(ang), np.sin(ang)], axis=1) / math.cos(math.pi / segments)
-    pts.setflags(write=False)
-    return pts
-
-
-@lru_cache(maxsize=8)
-def _circumscribed_sphere(points: int) -> np.ndarray:
-    """(points, 3) vertices of a polyhedron containing the unit ball.
-
-    A Fibonacci point set on the unit sphere, scaled so that its hull's nearest
-    facet touches the unit sphere: the hull then contains the ball.
-    """
-    from scipy.spatial import ConvexHull
-
-    i = np.arange(points) + 0.5
-    z = 1.0 - 2.0 * i / points
-    rho = np.sqrt(1.0 - z * z)
-    phi = i * math.pi * (3.0 - math.sqrt(5.0))
-    pts = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
-    offsets = -ConvexHull(pts).equations[:, 3]
-    pts = pts / float(np.min(offsets))
-    pts.setflags(write=False)
-    return pts
 
 
 def _set_sizes(shape: Shape, *names: str) -> None:
@@ -252,8 +220,14 @@ class Shape:
         raise NotImplementedError
 
     def fcl_geometry(self) -> Any:
-        """FCL collision geometry of the shape (meshes: the ``Convex`` of their hull)."""
-        raise NotImplementedError
+        """FCL collision geometry of the shape (meshes: the ``Convex`` of their hull).
+
+        Built by :func:`safeplan.adapters.fcl_.shape_geometry`; measure distances on
+        :func:`safeplan.adapters.fcl_.shape_object`, which adds the proxies.
+        """
+        from safeplan.adapters import fcl_
+
+        return fcl_.shape_geometry(self)
 
     def convex_pieces(self) -> tuple[np.ndarray, ...]:
         """Vertex sets (each (k, 3)) whose convex hulls together cover the shape.
@@ -314,12 +288,6 @@ class Box(Shape):
             cast("tuple[float, float, float]", tuple(float(s + 2.0 * pad_m) for s in self.size))
         )
 
-    def fcl_geometry(self) -> Any:
-        """``fcl.Box``."""
-        from safeplan.adapters import fcl_
-
-        return fcl_.box(self.size)
-
     def to_spec(self) -> dict:
         """``{"box": {"size": [...]}}``."""
         return {"box": {"size": [float(s) for s in self.size]}}
@@ -347,8 +315,8 @@ class Sphere(Shape):
         return _out(self.radius * np.linalg.norm(U, axis=1), single)
 
     def hull_vertices(self) -> np.ndarray:
-        """A circumscribed polyhedron of ``SPHERE_HULL_POINTS`` vertices."""
-        return self.radius * _circumscribed_sphere(SPHERE_HULL_POINTS)
+        """A circumscribed polyhedron of ``SPHERE_POINTS`` vertices."""
+        return self.radius * circumscribed_ball(SPHERE_POINTS)
 
     def distance_to_points(self, points: ArrayLike) -> np.ndarray:
         """``max(|p| - radius, 0)``."""
@@ -358,12 +326,6 @@ class Sphere(Shape):
     def grown(self, pad_m: float) -> Sphere:
         """Sphere of radius ``radius + pad_m`` (exact)."""
         return Sphere(float(self.radius + pad_m))
-
-    def fcl_geometry(self) -> Any:
-        """``fcl.Sphere``."""
-        from safeplan.adapters import fcl_
-
-        return fcl_.sphere(self.radius)
 
     def to_spec(self) -> dict:
         """``{"sphere": {"radius": r}}``."""
@@ -393,8 +355,8 @@ class Cylinder(Shape):
         return _out(val, single)
 
     def hull_vertices(self) -> np.ndarray:
-        """A circumscribed prism of ``HULL_SEGMENTS`` sides."""
-        ring = self.radius * _circumscribed_polygon(HULL_SEGMENTS)
+        """A circumscribed prism of ``CIRCLE_SIDES`` sides."""
+        ring = self.radius * circumscribed_polygon(CIRCLE_SIDES)
         half = self.length / 2.0
         top = np.column_stack([ring, np.full(len(ring), half)])
         bottom = np.column_stack([ring, np.full(len(ring), -half)])
@@ -410,12 +372,6 @@ class Cylinder(Shape):
     def grown(self, pad_m: float) -> Cylinder:
         """Cylinder with radius and both ends pushed out by ``pad_m``."""
         return Cylinder(float(self.radius + pad_m), float(self.length + 2.0 * pad_m))
-
-    def fcl_geometry(self) -> Any:
-        """``fcl.Cylinder``."""
-        from safeplan.adapters import fcl_
-
-        return fcl_.cylinder(self.radius, self.length)
 
     def to_spec(self) -> dict:
         """``{"cylinder": {"radius": r, "length": l}}``."""
@@ -447,8 +403,8 @@ class Cone(Shape):
         return _out(np.maximum(apex, rim), single)
 
     def hull_vertices(self) -> np.ndarray:
-        """The apex and a circumscribed base polygon of ``HULL_SEGMENTS`` sides."""
-        ring = self.radius * _circumscribed_polygon(HULL_SEGMENTS)
+        """The apex and a circumscribed base polygon of ``CIRCLE_SIDES`` sides."""
+        ring = self.radius * circumscribed_polygon(CIRCLE_SIDES)
         half = self.length / 2.0
         base = np.column_stack([ring, np.full(len(ring), -half)])
         return np.vstack([[0.0, 0.0, half], base])
@@ -474,12 +430,6 @@ class Cone(Shape):
         """The containing hull grown by ``pad_m`` (a cone grown is no cone)."""
         pts = minkowski_ball(self.hull_vertices(), pad_m)
         return Mesh.from_points(pts, source=f"cone grown by {pad_m:g} m")
-
-    def fcl_geometry(self) -> Any:
-        """``fcl.Cone``."""
-        import fcl
-
-        return fcl.Cone(float(self.radius), float(self.length))
 
     def to_spec(self) -> dict:
         """``{"cone": {"radius": r, "length": l}}``."""
@@ -555,7 +505,7 @@ class Capsule(Shape):
 
     def hull_vertices(self) -> np.ndarray:
         """The circumscribed sphere polyhedron swept along the axis segment."""
-        ball = self.radius * _circumscribed_sphere(SPHERE_HULL_POINTS)
+        ball = self.radius * circumscribed_ball(SPHERE_POINTS)
         shift = np.array([0.0, 0.0, self.length / 2.0])
         return np.vstack([ball + shift, ball - shift])
 
@@ -571,12 +521,6 @@ class Capsule(Shape):
         """Capsule of radius ``radius + pad_m`` (exact)."""
         return Capsule(float(self.radius + pad_m), float(self.length))
 
-    def fcl_geometry(self) -> Any:
-        """``fcl.Capsule``."""
-        from safeplan.adapters import fcl_
-
-        return fcl_.capsule(self.radius, self.length)
-
     def to_spec(self) -> dict:
         """``{"capsule": {"radius": r, "length": l}}``."""
         return {"capsule": {"radius": float(self.radius), "length": float(self.length)}}
@@ -586,7 +530,7 @@ def minkowski_ball(points: np.ndarray, pad_m: float) -> np.ndarray:
     """Vertices whose hull contains ``hull(points)`` grown by a ball of ``pad_m``."""
     if pad_m <= 0.0:
         return np.asarray(points, dtype=float)
-    ball = pad_m * _circumscribed_sphere(GROW_HULL_POINTS)
+    ball = pad_m * circumscribed_ball(GROW_POINTS)
     from scipy.spatial import ConvexHull, QhullError
 
     pts = np.asarray(points, dtype=float)
@@ -992,12 +936,6 @@ class Mesh(Shape):
     def grown(self, pad_m: float) -> Mesh:
         """Convex mesh containing the hull grown by ``pad_m``."""
         return Mesh.from_points(minkowski_ball(self.hull_vertices(), pad_m), source=self.source)
-
-    def fcl_geometry(self) -> Any:
-        """``fcl.Convex`` of the hull (FCL distances are wrong for ``BVHModel``)."""
-        from safeplan.adapters import fcl_
-
-        return fcl_.convex(self.hull_vertices())
 
     @cached_property
     def is_convex(self) -> bool:

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError
-from safeplan.planning.bodies import AttachedObject, Obstacle
+from safeplan.planning.bodies import AttachedObject, Obstacle, SceneLike
 from safeplan.planning.motion import CertificationSettings, MotionCertifier
 from safeplan.planning.robot_model import RobotModel
 from safeplan.planning.validity import ValidityChecker
@@ -66,7 +66,9 @@ class SafetyChecker:
 
     Args:
         robot: the robot model.
-        obstacles: the scene (:class:`Obstacle` values or ``(name, geometry, T_world)``).
+        obstacles: the scene: a ``safeplan.collision.Scene`` (its obstacles are used; its
+            robot content is applied by :meth:`RobotModel.with_scene`, not here), None,
+            or a sequence of :class:`Obstacle` values (or ``(name, geometry, T_world)``).
         attached: the held object (its inflated geometry), or None.
         settings: certified validator settings.
 
@@ -79,7 +81,7 @@ class SafetyChecker:
     def __init__(
         self,
         robot: RobotModel,
-        obstacles: Sequence[Obstacle] = (),
+        obstacles: SceneLike | Sequence[Obstacle] | None = (),
         attached: AttachedObject | None = None,
         settings: CertificationSettings | None = None,
     ) -> None:

@@ -76,14 +76,13 @@ def recheck_path(
     Q = dense_configurations(path, step_rad)
     T_wl = np.array([robot.frame_pose(q, link) for q in Q])
     if shape.is_convex:
-        obj_geoms = [shape.fcl_geometry()]
+        obj = [fcl_.shape_object(shape)]
     else:
-        obj_geoms = [Mesh.from_points(p).fcl_geometry() for p in shape.convex_pieces()]
-    obj = [fcl_.collision_object(g) for g in obj_geoms]
+        obj = [fcl_.shape_object(Mesh.from_points(p)) for p in shape.convex_pieces()]
     obstacles = []
     for ob in scene.obstacles:
         for s, T in ob.convex_parts():
-            obstacles.append((ob.name, fcl_.collision_object(s.fcl_geometry(), T)))
+            obstacles.append((ob.name, fcl_.shape_object(s, T)))
     colliding = 0
     first = None
     dmin = np.inf

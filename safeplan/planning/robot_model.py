@@ -1,8 +1,9 @@
 """The robot as the planner sees it: joints and limits, link geometry as FCL pieces, FK.
 
-Built from the Pinocchio adapter. Each collision geometry of a link becomes one
-convex FCL piece (see :mod:`safeplan.planning.bodies` for why curved primitives
-are replaced by circumscribed polytopes). Nothing Pinocchio-specific leaks out.
+Built from the Pinocchio adapter. Each collision geometry of a link (a geometry
+shape: a primitive or the convex hull of a mesh) becomes one convex FCL piece (see
+:mod:`safeplan.planning.bodies` for why curved primitives are replaced by
+circumscribed polytopes). Nothing Pinocchio-specific leaks out.
 """
 
 from __future__ import annotations
@@ -89,7 +90,7 @@ class RobotModel:
         self._frames = {f.name: f for f in kinematics.frames}
         pieces = []
         for g in kinematics.geometries:
-            piece = shape_pieces(g.kind, g.params, g.vertices)
+            (piece,) = shape_pieces(g.shape)  # link shapes are convex: one piece each
             pieces.append(
                 LinkPiece(
                     name=g.name,

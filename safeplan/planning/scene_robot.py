@@ -36,6 +36,7 @@ import numpy as np
 
 from safeplan.adapters import fcl_
 from safeplan.errors import InvalidInputError, PlanningError
+from safeplan.geometry.shapes import Mesh, Shape
 from safeplan.planning.bodies import Piece, scaled_padded_piece
 from safeplan.planning.robot_model import LinkPiece, RobotModel
 
@@ -106,7 +107,7 @@ def configure_robot(robot: RobotModel, content) -> RobotModel:
         if s == 1.0 and pad == 0.0:
             pieces.append(lp)
             continue
-        piece = scaled_padded_piece(g.kind, g.params, g.vertices, s, pad, g.mesh_centroid)
+        piece = scaled_padded_piece(g.shape, s, pad, g.mesh_centroid)
         pieces.append(
             LinkPiece(lp.name, lp.link, lp.joint, g.T_joint_geometry @ piece.T_frame_piece, piece)
         )
@@ -195,23 +196,20 @@ def _link_from_frame(base: RobotModel, a, content, where: str) -> np.ndarray:
     return np.linalg.inv(T_world_link) @ T_world_frame
 
 
-def _shape_pieces(shape, scale: float, pad: float) -> list[Piece]:
-    """Convex FCL pieces of a safeplan shape, scaled then padded as MoveIt does."""
-    from safeplan.geometry.shapes import Box, Capsule, Cylinder, Mesh, Sphere
+def _shape_pieces(shape: Shape, scale: float, pad: float) -> list[Piece]:
+    """Convex FCL pieces of a geometry shape, scaled then padded as MoveIt does.
 
-    if isinstance(shape, Box):
-        return [scaled_padded_piece("box", shape.size, None, scale, pad)]
-    if isinstance(shape, Sphere):
-        return [scaled_padded_piece("sphere", (shape.radius,), None, scale, pad)]
-    if isinstance(shape, (Cylinder, Capsule)):
-        kind = "cylinder" if isinstance(shape, Cylinder) else "capsule"
-        return [scaled_padded_piece(kind, (shape.radius, shape.length), None, scale, pad)]
+    A mesh scales about the mean of its vertices, each of its convex pieces alike.
+    """
     if isinstance(shape, Mesh):
         centre = shape.vertices.mean(axis=0)
-        pieces = shape.convex_pieces() if not shape.is_convex else (shape.hull_vertices(),)
-        return [scaled_padded_piece("convex", (), v, scale, pad, centre) for v in pieces]
-    # a cone (or any other convex primitive): its circumscribed hull, about its origin
-    return [scaled_padded_piece("convex", (), shape.hull_vertices(), scale, pad, np.zeros(3))]
+        if shape.is_convex:
+            return [scaled_padded_piece(shape, scale, pad, centre)]
+        return [
+            scaled_padded_piece(Mesh.from_points(v), scale, pad, centre)
+            for v in shape.convex_pieces()
+        ]
+    return [scaled_padded_piece(shape, scale, pad)]
 
 
 def _check_rigid(a: LinkPiece, b: LinkPiece, where: str) -> None:

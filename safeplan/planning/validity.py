@@ -33,7 +33,13 @@ import numpy as np
 
 from safeplan.adapters import fcl_
 from safeplan.errors import InvalidInputError, PlanningError
-from safeplan.planning.bodies import AttachedObject, Obstacle, as_obstacles, obstacle_piece
+from safeplan.planning.bodies import (
+    AttachedObject,
+    Obstacle,
+    SceneLike,
+    as_obstacles,
+    obstacle_pieces,
+)
 from safeplan.planning.robot_model import RobotModel
 
 __all__ = ["AttachedObject", "BodyState", "Obstacle", "ValidityChecker"]
@@ -63,7 +69,8 @@ class ValidityChecker:
 
     Attributes:
         robot: the robot model.
-        obstacles: the scene.
+        obstacles: the scene's obstacles (a ``Scene`` or a sequence of :class:`Obstacle`
+            is accepted, see :func:`~safeplan.planning.bodies.as_obstacles`).
         attached: the held object, or None.
         body_names: names of the moving bodies (link pieces, then ``<attached>_<k>``).
         body_joint: (n_moving,) joint index that moves each body (0 = fixed base).
@@ -71,14 +78,15 @@ class ValidityChecker:
             grown by ``body_pad[b]``, contains the body.
         body_pad: (n_moving,) growth radius of ``body_points`` (0 unless opaque).
         pair_a: (n_pairs,) first body of each pair (a moving body index).
-        pair_b: (n_pairs,) second body: a moving index, or ``n_moving + k`` for obstacle k.
+        pair_b: (n_pairs,) second body: a moving index, or ``n_moving + k`` for obstacle
+            piece k (an obstacle has one piece per convex part).
         state_checks: number of :meth:`is_valid` calls so far.
     """
 
     def __init__(
         self,
         robot: RobotModel,
-        obstacles: Sequence[Obstacle] = (),
+        obstacles: SceneLike | Sequence[Obstacle] | None = (),
         attached: AttachedObject | None = None,
     ) -> None:
         self.robot = robot
@@ -164,11 +172,14 @@ class ValidityChecker:
         rho = np.array(radii, dtype=float)
 
         # Obstacles: FCL objects placed once, oriented bounding boxes for the broadphase.
-        ns = len(self.obstacles)
+        named = [
+            (obs, name, piece) for obs in self.obstacles for name, piece in obstacle_pieces(obs)
+        ]
+        ns = len(named)
+        self._obstacle_names = tuple(name for _, name, _ in named)
         o_list, R_list, h_list = [], [], []
-        for obs in self.obstacles:
-            piece = obstacle_piece(obs)
-            T = obs.T_world @ piece.T_frame_piece
+        for _, _, piece in named:
+            T = piece.T_frame_piece
             self._objects.append(fcl_.collision_object(piece.geometry, T))
             if piece.vertices is None:
                 lo = hi = np.zeros(3)
@@ -185,7 +196,7 @@ class ValidityChecker:
         # A MoveIt allowed collision matrix may let a robot body touch a scene object (by
         # id): those pairs are left out. The held object is never among them.
         contacts: frozenset = getattr(robot, "allowed_contacts", frozenset())
-        groups = [o.group for o in self.obstacles]
+        groups = [obs.group for obs, _, _ in named]
         checked: frozenset = getattr(robot, "checked_contacts", frozenset())
         self._check_fixed_bodies(nm, n_fixed, bodies, links, contacts, checked, groups)
         ms_keep = None
@@ -260,7 +271,7 @@ class ValidityChecker:
     def pair_label(self, p: int) -> tuple[str, str]:
         """Names of the two bodies of pair ``p``."""
         b = self._pb_list[p]
-        other = self.body_names[b] if b < self._nm else self.obstacles[b - self._nm].name
+        other = self.body_names[b] if b < self._nm else self._obstacle_names[b - self._nm]
         return self.body_names[self._pa_list[p]], other
 
     def is_valid(self, q: np.ndarray) -> bool:
@@ -455,7 +466,7 @@ class ValidityChecker:
                     )
                     raise PlanningError(
                         f"{what}, fixed to the robot's base) overlaps obstacle "
-                        f"{self.obstacles[k].name!r} at every configuration"
+                        f"{self._obstacle_names[k]!r} at every configuration"
                     )
 
 

@@ -62,7 +62,7 @@ def mbm_trial(p: dict) -> dict:
     from safeplan.collision.scene import load_scene
     from safeplan.io import Grasp, Task, read_motion_request
     from safeplan.io.scenario import scenario_from_dict
-    from safeplan.pipeline import run_task, scene_obstacles
+    from safeplan.pipeline import run_task
     from safeplan.planning.hook import SafetyChecker
 
     t0 = time.perf_counter()
@@ -75,7 +75,7 @@ def mbm_trial(p: dict) -> dict:
     start, goal = read_motion_request(p["request"], robot.joint_names)
     scene, target = placement_scene(full_scene, robot, goal)
     out["target"] = target
-    bare = SafetyChecker(robot, scene_obstacles(scene))
+    bare = SafetyChecker(robot, scene)
     out["usable"] = bool(bare.is_valid(start) and bare.is_valid(goal))
 
     rng = np.random.default_rng(p["seed"])
