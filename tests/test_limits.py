@@ -157,9 +157,10 @@ def _binary_stl(triangles: np.ndarray) -> bytes:
 
 
 def test_mesh_file_vertex_count_at_a_small_limit(tmp_path, monkeypatch):
+    import safeplan.geometry.meshes as meshes
     import safeplan.geometry.shapes as shapes
 
-    monkeypatch.setattr(shapes, "TOL", replace(TOL, max_mesh_vertices=10))
+    monkeypatch.setattr(meshes, "TOL", replace(TOL, max_mesh_vertices=10))
     spec = {"mesh": {"path": str(MARGINS / "l_bracket.stl")}}
     with pytest.raises(InvalidInputError, match=r'vertices in mesh file ".*"; at most 10 are'):
         shapes.shape_from_spec(spec, where="object")
@@ -167,13 +168,13 @@ def test_mesh_file_vertex_count_at_a_small_limit(tmp_path, monkeypatch):
 
 def test_mesh_file_vertex_count_is_refused_before_loading(tmp_path, monkeypatch):
     """A file's own header or lines say how big it is: refused before trimesh parses it."""
-    import safeplan.geometry.shapes as shapes
+    import safeplan.geometry.meshes as meshes
     from safeplan.geometry import shape_from_spec
 
     # at the real limit a binary STL with more than 2 * max_mesh_vertices triangles is
     # over max_file_bytes already: the header check is tried at a lowered limit
     small = replace(TOL, max_mesh_vertices=1000)
-    monkeypatch.setattr(shapes, "TOL", small)
+    monkeypatch.setattr(meshes, "TOL", small)
     n = 2 * small.max_mesh_vertices + 1
     f = tmp_path / "big.stl"
     with f.open("wb") as fh:
@@ -193,7 +194,7 @@ def test_mesh_file_vertex_count_is_refused_before_loading(tmp_path, monkeypatch)
         rf"declares {n} triangles",
         1 * MB,
     )
-    monkeypatch.setattr(shapes, "TOL", TOL)
+    monkeypatch.setattr(meshes, "TOL", TOL)
     obj = tmp_path / "big.obj"
     obj.write_bytes(b"v 0 0 0\n" * (TOL.max_mesh_vertices + 1))
     _refused(

@@ -74,7 +74,11 @@ MAY_IMPORT = {
 _LEAVES = {"errors", "tolerances", "io.files", "io.values", "io.yaml_"}
 #: the geometry stage's shape values, which adapters may build (Pinocchio's link shapes)
 #: or read (FCL); nothing else of a stage
-SHAPE_MODULES = {"safeplan.geometry.shapes"}
+SHAPE_MODULES = {
+    "safeplan.geometry.shapes",
+    "safeplan.geometry.primitives",
+    "safeplan.geometry.meshes",
+}
 
 
 def _stage_of(module: str) -> str:
@@ -96,6 +100,34 @@ def test_a_stage_imports_only_earlier_stages(stage):
                 continue
             if _stage_of(module) not in allowed:
                 bad.append(f"{path.relative_to(ROOT)} imports {module}")
+    assert not bad, "\n".join(bad)
+
+
+#: third-party libraries whose APIs live in safeplan/adapters/ only (docs/architecture.md)
+ADAPTED = ("fcl", "trimesh", "coacd", "pinocchio", "ompl", "highspy")
+
+
+def _third_party_imports(path: Path) -> list[str]:
+    """Top-level names of every module a file imports (lazy imports inside functions too)."""
+    tree = ast.parse(path.read_text())
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            out.append(node.module.split(".")[0])
+        elif isinstance(node, ast.Import):
+            out.extend(a.name.split(".")[0] for a in node.names)
+    return out
+
+
+def test_backends_are_imported_only_by_the_adapters():
+    adapters = ROOT / "safeplan" / "adapters"
+    bad = [
+        f"{path.relative_to(ROOT)} imports {name}"
+        for path in sorted((ROOT / "safeplan").rglob("*.py"))
+        if adapters not in path.parents
+        for name in _third_party_imports(path)
+        if name in ADAPTED
+    ]
     assert not bad, "\n".join(bad)
 
 

@@ -159,7 +159,7 @@ import resource, sys
 resource.setrlimit(resource.RLIMIT_AS, (2 * 2**30, 2 * 2**30))
 import numpy as np, trimesh
 from safeplan.geometry import Mesh
-from safeplan.geometry.shapes import _point_triangle_distance
+from safeplan.geometry.meshes import _point_triangle_distance
 
 ico = trimesh.creation.icosphere(subdivisions=6, radius=0.05)  # 40962 vertices
 mesh = Mesh(ico.vertices, ico.faces, source="icosphere")

@@ -31,7 +31,7 @@ Geometry shapes (:mod:`safeplan.geometry`) become FCL objects here and nowhere e
 with its distance proxy) and :func:`polytope_pieces` (the planner's convex pieces).
 Shapes are read by their ``kind`` and fields; only a bare FCL cylinder or cone
 handed to :func:`collision_object` makes the geometry shape of its sizes for its
-polytope (a lazy import of :mod:`safeplan.geometry.shapes`).
+polytope (a lazy import of :mod:`safeplan.geometry.primitives`).
 
 Collision tests (:func:`collide`) keep the real shapes: FCL's boolean test
 returns at once for any size.
@@ -147,7 +147,7 @@ def _proxy_of(
     if isinstance(geometry, fcl.Cylinder | fcl.Cone):
         if polytope is None:
             # a bare FCL primitive: the geometry shape of the same sizes has the polytope
-            from safeplan.geometry.shapes import Cone, Cylinder
+            from safeplan.geometry.primitives import Cone, Cylinder
 
             cls = Cone if isinstance(geometry, fcl.Cone) else Cylinder
             polytope = cls(float(geometry.radius), float(geometry.lz)).hull_vertices()

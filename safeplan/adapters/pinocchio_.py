@@ -29,7 +29,8 @@ import pinocchio as pin
 from scipy.spatial import ConvexHull, QhullError
 
 from safeplan.errors import InvalidInputError, PlanningError
-from safeplan.geometry.shapes import Box, Capsule, Cone, Cylinder, Mesh, Shape, Sphere
+from safeplan.geometry.meshes import Mesh
+from safeplan.geometry.primitives import Box, Shape, Sphere, axial_shape
 from safeplan.tolerances import TOL
 
 __all__ = [
@@ -350,8 +351,7 @@ def _geometry_info(model, gobj) -> GeometryInfo:
         elif kind == "Sphere":
             shape = Sphere(float(geom.radius))
         elif kind in ("Cylinder", "Capsule", "Cone"):
-            cls = {"Cylinder": Cylinder, "Capsule": Capsule, "Cone": Cone}[kind]
-            shape = cls(float(geom.radius), 2.0 * float(geom.halfLength))
+            shape = axial_shape(kind.lower(), float(geom.radius), 2.0 * float(geom.halfLength))
         elif hasattr(geom, "vertices") or hasattr(geom, "points"):
             raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
             points = np.asarray(raw, dtype=float).reshape(-1, 3)

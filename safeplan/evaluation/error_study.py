@@ -94,12 +94,12 @@ def _object(rng: np.random.Generator, kind: str):
         size = rng.uniform(0.03, 0.3, 3)
         return Box(tuple(size)), size, None
     if kind == "cylinder":
-        import trimesh
+        from safeplan.adapters import trimesh_
 
-        m = trimesh.creation.cylinder(
-            radius=float(rng.uniform(0.02, 0.1)), height=float(rng.uniform(0.05, 0.3)), sections=16
+        V, F = trimesh_.cylinder_mesh(
+            float(rng.uniform(0.02, 0.1)), float(rng.uniform(0.05, 0.3)), sections=16
         )
-        return Mesh(m.vertices, m.faces, source="faceted cylinder"), m.vertices, m.faces
+        return Mesh(V, F, source="faceted cylinder"), V, F
     if kind == "bracket":
         s = float(rng.uniform(0.5, 2.0))
         V, F = l_bracket_mesh()

@@ -18,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from safeplan.errors import InvalidInputError
-from safeplan.geometry.shapes import Box, Capsule, Cone, Cylinder, Mesh, Shape, Sphere
+from safeplan.geometry.meshes import Mesh
+from safeplan.geometry.primitives import Box, Shape, Sphere, axial_shape
 from safeplan.io.values import read_transform
 
 __all__ = ["Obstacle", "shape_of_geometry"]
@@ -166,5 +167,4 @@ def _primitive(kind: str, params: tuple[float, ...]) -> Shape:
         return Mesh.from_points(
             circumscribed_ball() * np.asarray(params[:3]), source="FCL ellipsoid"
         )
-    cls = {"cylinder": Cylinder, "capsule": Capsule, "cone": Cone}[kind]
-    return cls(params[0], params[1])
+    return axial_shape(kind, params[0], params[1])

@@ -210,7 +210,7 @@ def _inline_mesh(mesh: Mapping, where: str) -> Mesh:
             raise InvalidInputError(f"expected 3 vertex indices, got {describe(idx)}", where_t)
         hi = len(V) - 1
         faces.append([read_integer(j, where_t, 0, hi) for j in idx])
-    from safeplan.geometry.shapes import _hull_volume_ok
+    from safeplan.geometry.meshes import _hull_volume_ok
 
     validate_mesh_vertices(V, where, "the inline mesh")
     if len(V) < 4 or not _hull_volume_ok(V):

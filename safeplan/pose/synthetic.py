@@ -208,9 +208,9 @@ def polyhedron_elements(vertices, faces, sharp_deg: float = 20.0):
         ``(planes, edges, corners)``: planes as ``(normal, offset, triangles (t, 3, 3))``,
         edges as ``(point, unit direction, length)``, corners as (c, 3) points.
     """
-    import trimesh
+    from safeplan.adapters import trimesh_
 
-    mesh = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, int), process=True)
+    mesh = trimesh_.topology(np.asarray(vertices, float), np.asarray(faces, int))
     groups = [list(f) for f in mesh.facets]
     grouped = {int(i) for g in groups for i in g}
     groups += [[i] for i in range(len(mesh.faces)) if i not in grouped]  # lone triangles
@@ -220,8 +220,8 @@ def polyhedron_elements(vertices, faces, sharp_deg: float = 20.0):
         tri = mesh.triangles[g]
         planes.append((n, float(n @ tri[0, 0]), tri))
     edges = []
-    sharp = mesh.face_adjacency_angles > np.radians(sharp_deg)
-    for a, b in mesh.face_adjacency_edges[sharp]:
+    sharp = mesh.adjacency_angles > np.radians(sharp_deg)
+    for a, b in mesh.adjacency_edges[sharp]:
         p0, p1 = mesh.vertices[a], mesh.vertices[b]
         length = float(np.linalg.norm(p1 - p0))
         if length > 1e-9:

@@ -115,7 +115,6 @@ def held_object(
 
 def _can_mesh() -> tuple[np.ndarray, np.ndarray]:
     """A 16-sided prism (vertices (32, 3), triangles) standing for a can."""
-    import trimesh
+    from safeplan.adapters import trimesh_
 
-    m = trimesh.creation.cylinder(radius=_CAN_RADIUS_M, height=_CAN_LENGTH_M, sections=_CAN_SIDES)
-    return np.asarray(m.vertices, float), np.asarray(m.faces, int)
+    return trimesh_.cylinder_mesh(_CAN_RADIUS_M, _CAN_LENGTH_M, _CAN_SIDES)
