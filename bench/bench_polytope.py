@@ -22,7 +22,9 @@ Targets: <= 30 us per feature at 1000 features; batch support >= 300x faster tha
 linprog loop with answers equal to 1e-9; guaranteed build at most 3x the first-order
 build at 10, 100 and 1000 features.
 
-Run: ``python bench/bench_polytope.py`` (about a minute) or ``--quick`` (a few seconds).
+Run: ``python bench/bench_polytope.py`` (the large-polytope support section takes
+several minutes), ``--quick`` (a few seconds), or one section with ``--only
+construction|support|large|methods``.
 Timings are best-of-``repeat`` wall-clock times on this machine; treat them as orders
 of magnitude.
 """
@@ -271,120 +273,134 @@ def _ok(flag: bool) -> str:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and queries")
+    parser.add_argument(
+        "--only",
+        choices=("construction", "support", "large", "methods"),
+        default=None,
+        help="run one section (default: all)",
+    )
     args = parser.parse_args(argv)
+
+    def want(section: str) -> bool:
+        return args.only in (None, section)
+
     repeat = 1 if args.quick else 5
     n_queries, n_linprog = (2000, 60) if args.quick else (10_000, 300)
 
     print(f"# bench_polytope ({'quick' if args.quick else 'full'} run)")
     print(f"python {platform.python_version()}, numpy {np.__version__}, {platform.machine()}")
     print()
-    print(f"## Polytope construction (best of {repeat}, milliseconds)")
-    print()
-    print(
-        "| features | rows | validate | nominal | projection | constraints | feasibility LP "
-        "| total | us / feature | target <= 30 us | free directions |"
-    )
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|---:|")
-    for n in (10, 100, 1000):
-        r = bench_construction(n, repeat)
-        t = r["times"]
-        per = t["total"] / n * 1e6
-        target = _ok(per <= PER_FEATURE_TARGET_US) if n == 1000 else "-"
+    if want("construction"):
+        print(f"## Polytope construction (best of {repeat}, milliseconds)")
+        print()
         print(
-            f"| {n} | {r['rows']} | {t['validate'] * 1e3:.2f} | {t['nominal'] * 1e3:.2f} "
-            f"| {t['projection'] * 1e3:.2f} | {t['constraints'] * 1e3:.2f} "
-            f"| {t['feasibility'] * 1e3:.2f} | {t['total'] * 1e3:.2f} | {per:.1f} | {target} "
-            f"| {t['free_directions'] * 1e3:.2f} |"
+            "| features | rows | validate | nominal | projection | constraints | feasibility LP "
+            "| total | us / feature | target <= 30 us | free directions |"
         )
-    print()
-    print("total = compute_pose_bounds(features).polytope on validated features. The stage")
-    print("columns are timed separately; validation and free directions (the boundedness")
-    print("test that extents, support and --json run first) are not part of total.")
-    print()
+        print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|:---:|---:|")
+        for n in (10, 100, 1000):
+            r = bench_construction(n, repeat)
+            t = r["times"]
+            per = t["total"] / n * 1e6
+            target = _ok(per <= PER_FEATURE_TARGET_US) if n == 1000 else "-"
+            print(
+                f"| {n} | {r['rows']} | {t['validate'] * 1e3:.2f} | {t['nominal'] * 1e3:.2f} "
+                f"| {t['projection'] * 1e3:.2f} | {t['constraints'] * 1e3:.2f} "
+                f"| {t['feasibility'] * 1e3:.2f} | {t['total'] * 1e3:.2f} | {per:.1f} | {target} "
+                f"| {t['free_directions'] * 1e3:.2f} |"
+            )
+        print()
+        print("total = compute_pose_bounds(features).polytope on validated features. The stage")
+        print("columns are timed separately; validation and free directions (the boundedness")
+        print("test that extents, support and --json run first) are not part of total.")
+        print()
 
-    s = bench_support(n_queries, n_linprog, repeat)
-    ratio = s["t_lp"] / s["t_cold"]
-    print(
-        f"## Support queries: {s['n_queries']} directions, polytope of 6 faces + 2 edges "
-        f"({s['rows']} rows, {s['vertices']} vertices)"
-    )
-    print()
-    print("| method | time for all queries | per query | speed-up vs linprog | max abs diff |")
-    print("|---|---:|---:|---:|---:|")
-    print(
-        f"| linprog(method='highs') loop (timed on {s['n_linprog']}, extrapolated) "
-        f"| {s['t_lp']:.2f} s | {s['t_lp'] / s['n_queries'] * 1e6:.0f} us | 1x | reference |"
-    )
-    print(
-        f"| PosePolytope.support(C), fresh polytope (incl. vertex enumeration) "
-        f"| {s['t_cold'] * 1e3:.2f} ms | {s['t_cold'] / s['n_queries'] * 1e6:.2f} us "
-        f"| {ratio:.0f}x | {s['diff']:.1e} |"
-    )
-    print(
-        f"| PosePolytope.support(C), vertices cached "
-        f"| {s['t_warm'] * 1e3:.2f} ms | {s['t_warm'] / s['n_queries'] * 1e6:.2f} us "
-        f"| {s['t_lp'] / s['t_warm']:.0f}x | {s['diff']:.1e} |"
-    )
-    print(
-        f"| PosePolytope.support(C, method='lp'), warm-started HiGHS (timed on "
-        f"{s['n_linprog']}, extrapolated) | {s['t_highs']:.2f} s "
-        f"| {s['t_highs'] / s['n_queries'] * 1e6:.0f} us | {s['t_lp'] / s['t_highs']:.0f}x "
-        f"| {s['diff_highs']:.1e} |"
-    )
-    print()
-    print(
-        f"Targets: speed-up >= {RATIO_TARGET:.0f}x: {_ok(ratio >= RATIO_TARGET)} "
-        f"(fresh polytope); answers equal to {DIFF_TARGET:g}: {_ok(s['diff'] <= DIFF_TARGET)} "
-        f"(compared on the {s['n_linprog']} linprog directions)."
-    )
-    print()
-    n_sub = max(n_linprog // 3, 10)
-    print(f"## Support on larger polytopes ({n_queries} directions)")
-    print()
-    print(
-        f"The linprog loop is timed on {n_sub} directions and extrapolated; support(C) "
-        "is timed on all directions, vertex enumeration (qhull, checked complete against "
-        "LPs) included; its one-off set-up (Chebyshev LP, free directions) is timed apart. "
-        f"diff = max abs difference from linprog on the {n_sub} directions."
-    )
-    print()
-    print("| features | rows | method | time | speed-up | diff |")
-    print("|---:|---:|---|---:|---:|---:|")
-    for n in (100, 1000):
-        r = bench_support_large(n, n_queries, n_sub)
-        head = f"| {n} | {r['rows']} "
-        print(f"{head}| linprog loop | {r['t_lp']:.2f} s | 1x | reference |")
+    if want("support"):
+        s = bench_support(n_queries, n_linprog, repeat)
+        ratio = s["t_lp"] / s["t_cold"]
         print(
-            f"{head}| support(C) -> {r['auto_path']} ({r['n_forced']} vertices) "
-            f"| {r['t_auto'] * 1e3:.0f} ms (+ set-up {r['t_setup'] * 1e3:.0f} ms) "
-            f"| {r['t_lp'] / r['t_auto']:.0f}x | {r['diff_auto']:.1e} |"
+            f"## Support queries: {s['n_queries']} directions, polytope of 6 faces + 2 edges "
+            f"({s['rows']} rows, {s['vertices']} vertices)"
         )
-    print()
+        print()
+        print("| method | time for all queries | per query | speed-up vs linprog | max abs diff |")
+        print("|---|---:|---:|---:|---:|")
+        print(
+            f"| linprog(method='highs') loop (timed on {s['n_linprog']}, extrapolated) "
+            f"| {s['t_lp']:.2f} s | {s['t_lp'] / s['n_queries'] * 1e6:.0f} us | 1x | reference |"
+        )
+        print(
+            f"| PosePolytope.support(C), fresh polytope (incl. vertex enumeration) "
+            f"| {s['t_cold'] * 1e3:.2f} ms | {s['t_cold'] / s['n_queries'] * 1e6:.2f} us "
+            f"| {ratio:.0f}x | {s['diff']:.1e} |"
+        )
+        print(
+            f"| PosePolytope.support(C), vertices cached "
+            f"| {s['t_warm'] * 1e3:.2f} ms | {s['t_warm'] / s['n_queries'] * 1e6:.2f} us "
+            f"| {s['t_lp'] / s['t_warm']:.0f}x | {s['diff']:.1e} |"
+        )
+        print(
+            f"| PosePolytope.support(C, method='lp'), warm-started HiGHS (timed on "
+            f"{s['n_linprog']}, extrapolated) | {s['t_highs']:.2f} s "
+            f"| {s['t_highs'] / s['n_queries'] * 1e6:.0f} us | {s['t_lp'] / s['t_highs']:.0f}x "
+            f"| {s['diff_highs']:.1e} |"
+        )
+        print()
+        print(
+            f"Targets: speed-up >= {RATIO_TARGET:.0f}x: {_ok(ratio >= RATIO_TARGET)} "
+            f"(fresh polytope); answers equal to {DIFF_TARGET:g}: {_ok(s['diff'] <= DIFF_TARGET)} "
+            f"(compared on the {s['n_linprog']} linprog directions)."
+        )
+    if want("large"):
+        print()
+        n_sub = max(n_linprog // 3, 10)
+        print(f"## Support on larger polytopes ({n_queries} directions)")
+        print()
+        print(
+            f"The linprog loop is timed on {n_sub} directions and extrapolated; support(C) "
+            "is timed on all directions, vertex enumeration (qhull, checked complete against "
+            "LPs) included; its one-off set-up (Chebyshev LP, free directions) is timed apart. "
+            f"diff = max abs difference from linprog on the {n_sub} directions."
+        )
+        print()
+        print("| features | rows | method | time | speed-up | diff |")
+        print("|---:|---:|---|---:|---:|---:|")
+        for n in (100, 1000):
+            r = bench_support_large(n, n_queries, n_sub)
+            head = f"| {n} | {r['rows']} "
+            print(f"{head}| linprog loop | {r['t_lp']:.2f} s | 1x | reference |")
+            print(
+                f"{head}| support(C) -> {r['auto_path']} ({r['n_forced']} vertices) "
+                f"| {r['t_auto'] * 1e3:.0f} ms (+ set-up {r['t_setup'] * 1e3:.0f} ms) "
+                f"| {r['t_lp'] / r['t_auto']:.0f}x | {r['diff_auto']:.1e} |"
+            )
+        print()
 
-    print(f"## Guaranteed against first-order build (best of {repeat}, milliseconds)")
-    print()
-    print(
-        "| features | rows rigorous | rows first-order | rigorous | first-order "
-        f"| ratio | target <= {METHOD_RATIO_TARGET:g}x |"
-    )
-    print("|---:|---:|---:|---:|---:|---:|:---:|")
-    all_ok = True
-    for n in (10, 100, 1000):
-        r = bench_methods(n, repeat)
-        ratio = r["t_rigorous"] / r["t_first_order"]
-        all_ok &= ratio <= METHOD_RATIO_TARGET
+    if want("methods"):
+        print(f"## Guaranteed against first-order build (best of {repeat}, milliseconds)")
+        print()
         print(
-            f"| {n} | {r['rows_rigorous']} | {r['rows_first_order']} "
-            f"| {r['t_rigorous'] * 1e3:.2f} | {r['t_first_order'] * 1e3:.2f} | {ratio:.2f}x "
-            f"| {_ok(ratio <= METHOD_RATIO_TARGET)} |"
+            "| features | rows rigorous | rows first-order | rigorous | first-order "
+            f"| ratio | target <= {METHOD_RATIO_TARGET:g}x |"
         )
-    print()
-    print(
-        "Both = compute_pose_bounds(features, method=...).polytope on validated features, "
-        "the methods timed alternately in this run. "
-        f"Target: rigorous <= {METHOD_RATIO_TARGET:g}x first-order at 10, 100 and 1000 "
-        f"features: {_ok(all_ok)}."
-    )
+        print("|---:|---:|---:|---:|---:|---:|:---:|")
+        all_ok = True
+        for n in (10, 100, 1000):
+            r = bench_methods(n, repeat)
+            ratio = r["t_rigorous"] / r["t_first_order"]
+            all_ok &= ratio <= METHOD_RATIO_TARGET
+            print(
+                f"| {n} | {r['rows_rigorous']} | {r['rows_first_order']} "
+                f"| {r['t_rigorous'] * 1e3:.2f} | {r['t_first_order'] * 1e3:.2f} | {ratio:.2f}x "
+                f"| {_ok(ratio <= METHOD_RATIO_TARGET)} |"
+            )
+        print()
+        print(
+            "Both = compute_pose_bounds(features, method=...).polytope on validated features, "
+            "the methods timed alternately in this run. "
+            f"Target: rigorous <= {METHOD_RATIO_TARGET:g}x first-order at 10, 100 and 1000 "
+            f"features: {_ok(all_ok)}."
+        )
     return 0
 
 

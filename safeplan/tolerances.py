@@ -44,6 +44,10 @@ class Tolerances:
             more than this).
         enclosure_vertex_pad: relative pad of first-order extents read from the
             polytope's vertices (qhull rounding).
+        symmetry_free: largest part of a free pose direction (unit, local chart) off
+            the object shape's own symmetries for it to count as one of them.
+        symmetry_pin: half-width (chart units) of the slab that pins a free direction
+            which only turns the shape onto itself (margins over it hold for all).
         max_coordinate_m: largest |coordinate| of a point or position read from a file.
         max_size_m: largest size, radius or length of a shape (FCL misbehaves beyond).
         min_size_m: smallest size, radius or length of a shape.
@@ -114,7 +118,9 @@ class Tolerances:
             Jacobian in the nominal-pose refinement (safeplan/pose/nominal.py).
         nominal_rank: relative singular value below which a direction of the residual
             Jacobian counts as free (not fixed by the data).
-        nominal_rcond: ``rcond`` of the Gauss-Newton least-squares step.
+        nominal_rcond: ``rcond`` of the Gauss-Newton least-squares step, columns scaled
+            to compare rotations as ``length_scale * rad``: weaker directions (free
+            ones, up to the forward differences' error) take no step.
         nominal_min_step: smallest line-search fraction of a Gauss-Newton step tried.
         nominal_gain: relative cost decrease below which the refinement stops.
         nominal_step: chart step (m, rad) below which the refinement stops.
@@ -155,6 +161,8 @@ class Tolerances:
     enclosure_fit: float = 0.05
     enclosure_clip: float = 4.0
     enclosure_prune: float = 1e-9
+    symmetry_free: float = 1e-6
+    symmetry_pin: float = 1e-6
     enclosure_vertex_pad: float = 1e-6
     max_coordinate_m: float = 1e4
     max_size_m: float = 1e3
@@ -196,7 +204,7 @@ class Tolerances:
     rowgen_min_norm: float = 1e-6
     nominal_fd_step: float = 1e-7
     nominal_rank: float = 1e-8
-    nominal_rcond: float = 1e-10
+    nominal_rcond: float = 1e-6
     nominal_min_step: float = 1e-4
     nominal_gain: float = 1e-14
     nominal_step: float = 1e-13

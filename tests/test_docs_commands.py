@@ -12,7 +12,7 @@ import pytest
 from safeplan.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 #: long-running commands are run elsewhere (test_cli_plan_demo, test_end_to_end)
 SLOW = ("safeplan plan", "safeplan demo")
 

@@ -27,6 +27,7 @@ from safeplan.cli.output import (
     guarantee_line,
     method_of,
     print_json,
+    symmetry_line,
     table_cell,
 )
 from safeplan.errors import InvalidInputError
@@ -159,6 +160,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
         print(f"frames: {frames['note']}")
         print(guarantee_line(model.polytope))
+        if symmetry_line(model):
+            print(symmetry_line(model))
         print_obstacle_table(report)
         if report.safe:
             print("verdict: SAFE: clear of every obstacle at every pose consistent with the data")

@@ -17,6 +17,7 @@ from safeplan.cli.output import (
     guarantee_line,
     method_of,
     print_json,
+    symmetry_line,
     table_cell,
 )
 from safeplan.errors import InvalidInputError, UnboundedError
@@ -139,6 +140,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"object: {shape.kind}, radius {1e3 * shape.radius_m:.1f} mm about its origin")
     nv = "" if model.vertices is None else f", {len(model.vertices)} polytope vertices"
     print(guarantee_line(model.polytope))
+    if symmetry_line(model):
+        print(symmetry_line(model))
     print(f"method: {model.method}{nv}; max |w| = {np.degrees(model.w_max_rad):.3f} deg")
     print(f"{'direction':<26}{'margin mm':>10}{'linear mm':>10}{'remain mm':>10}")
     for label, d, m, lin in zip(

@@ -42,6 +42,7 @@ __all__ = [
     "method_of",
     "one_line",
     "print_json",
+    "symmetry_line",
     "table_cell",
     "write_atomic",
 ]
@@ -335,6 +336,17 @@ def method_of(args) -> str | None:
 def guarantee_json(P) -> dict:
     """What a polytope guarantees, for JSON documents (:meth:`PosePolytope.guarantee_dict`)."""
     return P.guarantee_dict()
+
+
+def symmetry_line(model) -> str | None:
+    """A line for margins whose free pose directions only turn the object onto itself."""
+    k = int(getattr(model, "symmetric_free", 0))
+    if not k:
+        return None
+    return (
+        f"free directions: {k}, each only turning the {model.shape.kind} onto itself "
+        "(about its own axis or centre): they occupy no new space, margins are bounded"
+    )
 
 
 def guarantee_line(P) -> str:

@@ -116,6 +116,65 @@ def describe_pose_direction(v: ArrayLike) -> str:
     return " with ".join(parts) if parts else str(np.round(v, 3).tolist())
 
 
+def _symmetry_directions(shape: Shape, R_nominal: np.ndarray) -> np.ndarray:
+    """(s, 6) local-chart directions whose motions map ``shape`` onto itself.
+
+    A sphere is unchanged by every rotation about its centre (its frame's origin); a
+    cylinder, capsule or cone by the spin about its frame's z axis. In the local
+    chart about a nominal rotation ``R_nominal`` these are ``(0, w)``: every ``w`` for
+    a sphere, ``w`` along ``R_nominal z`` for the solids of revolution.
+    """
+    from safeplan.geometry import Capsule, Cone, Cylinder, Sphere
+
+    if isinstance(shape, Sphere):
+        return np.hstack([np.zeros((3, 3)), np.eye(3)])
+    if isinstance(shape, (Cylinder, Capsule, Cone)):
+        return np.concatenate([np.zeros(3), R_nominal[:, 2]])[None, :]
+    return np.zeros((0, 6))
+
+
+def _pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray) -> PosePolytope:
+    """The polytope with its free directions pinned, when they only turn ``shape`` onto itself.
+
+    A cylinder sensed on its side and ends leaves its spin free: every pose on that
+    line occupies the same space. Every consistent pose is such a motion of one in
+    the slice orthogonal to the free directions (which the polytope's guarantee
+    covers), so margins over ``P n {|F (x - x_nom)| <= TOL.symmetry_pin}`` hold for
+    all of them; the tiny slab keeps the polytope full-dimensional. Returns the
+    polytope unchanged when some free direction is not such a motion (it stays
+    unbounded, and the caller says so).
+    """
+    from safeplan.pose.polytope import PosePolytope
+
+    F = polytope.free_directions
+    if polytope.n != 6 or not F.shape[0]:
+        return polytope
+    S = _symmetry_directions(shape, R_nominal)
+    if S.shape[0] < F.shape[0]:
+        return polytope
+    Q, _ = np.linalg.qr(S.T)  # orthonormal basis of the symmetries
+    off = F - (F @ Q) @ Q.T
+    if float(np.max(np.linalg.norm(off, axis=1))) > TOL.symmetry_free:
+        return polytope
+    x0 = polytope.x_nominal
+    h = TOL.symmetry_pin
+    return PosePolytope(
+        np.vstack([polytope.A, F, -F]),
+        np.concatenate([polytope.b, F @ x0 + h, h - F @ x0]),
+        x0,
+        polytope.chart,
+        (),
+        polytope.axis_names,
+        guarantee=polytope.guarantee,
+        trust_region=polytope.trust_region,
+        widening=(
+            None
+            if polytope.widening is None
+            else np.concatenate([polytope.widening, np.zeros(2 * F.shape[0])])
+        ),
+    )
+
+
 def _unbounded(what: str, polytope: PosePolytope) -> UnboundedError:
     free = polytope.free_directions
     names = "; ".join(describe_pose_direction(f) for f in free)
@@ -200,6 +259,8 @@ class MarginModel:
         vertices: (nv, 6) polytope vertices (``None`` for the LP method).
         swept_points: (p, 3) vertices of the linearised swept hull, reference
             orientation, relative to the nominal position (``None`` for the LP method).
+        symmetric_free: how many free pose directions the data leave that only turn
+            the shape onto itself (a cylinder's spin): pinned in ``polytope``.
     """
 
     shape: Shape
@@ -210,6 +271,31 @@ class MarginModel:
     remainder_m: float
     vertices: np.ndarray | None
     swept_points: np.ndarray | None
+    #: free pose directions that only turn the shape onto itself (pinned in ``polytope``)
+    symmetric_free: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in ("vertices", "lp"):
+            raise InvalidInputError(
+                f'unknown margin method "{self.method}" (accepted: vertices, lp)', "MarginModel"
+            )
+        if self.method == "vertices":
+            self.vertex_data()  # both arrays present
+
+    def vertex_data(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(vertices, swept_points)`` of a model built by the vertices method.
+
+        Raises:
+            InvalidInputError: the model has none (the LP method, or made by hand
+                without them; :meth:`build` sets both).
+        """
+        if self.vertices is None or self.swept_points is None:
+            raise InvalidInputError(
+                "this margin model has no polytope vertices (method "
+                f'"{self.method}"); build it with MarginModel.build',
+                "MarginModel",
+            )
+        return self.vertices, self.swept_points
 
     @classmethod
     def build(
@@ -258,6 +344,11 @@ class MarginModel:
             )
         R = _rotation(R_nominal)
         _ = polytope.chebyshev  # raises InconsistentDataError when empty
+        n_free = 0
+        if not polytope.bounded:
+            n_free = int(polytope.free_directions.shape[0])
+            polytope = _pin_symmetries(polytope, shape, R)
+            n_free = n_free if polytope.bounded else 0
         if polytope.guarantee == "rigorous" and not polytope.bounded:
             # the guarantee covers the slice orthogonal to the free directions; along
             # them the object moves in its own frame, which rotations carry everywhere
@@ -280,10 +371,10 @@ class MarginModel:
                     # hull vertex at every polytope vertex would cost nq * nv points
                     r = circumscribed_vertices(r, TOL.max_swept_object_vertices // 2)
                 pts = _swept_cloud_hull(r @ R.T, V)
-                return cls(shape, polytope, R, "vertices", w_max, rem, V, pts)
+                return cls(shape, polytope, R, "vertices", w_max, rem, V, pts, n_free)
         w_max = 0.0 if shape.rotation_invariant else _w_bound(polytope)
         rem = 0.5 * shape.radius_m * w_max**2
-        return cls(shape, polytope, R, "lp", w_max, rem, None, None)
+        return cls(shape, polytope, R, "lp", w_max, rem, None, None, n_free)
 
     # ------------------------------------------------------------------ queries
     def nominal_support(self, directions: ArrayLike) -> np.ndarray:
@@ -300,11 +391,10 @@ class MarginModel:
             return _linear_support_lp(
                 self.polytope, self.shape.hull_vertices() @ self.R_nominal.T, D
             ) - self.nominal_support(D)
+        V, swept = self.vertex_data()
         if isinstance(self.shape, Mesh):
-            # the vertices method (build) sets vertices and swept_points
-            swept = cast(np.ndarray, self.swept_points)
             return _support_of_points(swept, D) - self.nominal_support(D)
-        return _linear_exact(self.shape, self.R_nominal, cast(np.ndarray, self.vertices), D)
+        return _linear_exact(self.shape, self.R_nominal, V, D)
 
     def margin(self, directions: ArrayLike) -> MarginReport:
         """Margins along (3,) or (k, 3) reference-frame directions (normalised here).

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -116,7 +116,7 @@ def swept_hull(model: MarginModel) -> SweptHull:
         rem = 0.5 * model.w_max_rad**2 * radius
         r = piece @ R.T
         if model.method == "vertices":
-            cloud = _swept_cloud_hull(r, cast(np.ndarray, model.vertices))
+            cloud = _swept_cloud_hull(r, model.vertex_data()[0])
             pts = minkowski_ball(cloud, rem)
         else:
             pts = _swept_by_halfspaces(model, r, rem)
@@ -173,11 +173,8 @@ class InflatedGeometry:
 def _object_pieces(shape: Shape) -> tuple[Shape, ...]:
     if shape.is_convex:
         return (shape,)
-    return tuple(
-        # only meshes are not convex
-        Mesh.from_points(p, source=f"piece of {cast(Mesh, shape).source}")
-        for p in shape.convex_pieces()
-    )
+    source = shape.source if isinstance(shape, Mesh) else type(shape).__name__
+    return tuple(Mesh.from_points(p, source=f"piece of {source}") for p in shape.convex_pieces())
 
 
 def inflate(model: MarginModel, mode: str = "swept") -> InflatedGeometry:

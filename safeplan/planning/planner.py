@@ -12,7 +12,6 @@ from __future__ import annotations
 import enum
 import time
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -186,11 +185,13 @@ def plan(
         why = robot.limit_violation(q)
         if why is None and not checker.is_valid_trusted(q):
             d, pair = checker.closest_pair(q)
-            pair = cast("tuple[str, str]", pair)  # a colliding state has a closest pair
-            why = (
-                f"in collision: {_body_words(pair[0])} overlaps {_body_words(pair[1])} "
-                f"by {1e3 * -d:.3g} mm"
-            )
+            if pair is None:  # no body pair to name (none is checked)
+                why = "in collision"
+            else:
+                why = (
+                    f"in collision: {_body_words(pair[0])} overlaps {_body_words(pair[1])} "
+                    f"by {1e3 * -d:.3g} mm"
+                )
         if why is not None:
             return result(status, message=f"{name}: {why}")
 

@@ -913,7 +913,7 @@ def _search(
     # walls, so from a box hugging the first-order polytope the sequence climbs to
     # the smallest box that holds its own widened polytope, then shrinks onto it.
     for _ in range(TOL.enclosure_iters):
-        box = Box(T, space)
+        box = _slice_box(T, F, space)
         if box.rot_max > TOL.enclosure_max_rotation:
             break
         sur = surrogates(stack, batches, chart, box)
@@ -1037,7 +1037,7 @@ def guaranteed_polytope(
                     "polytope in its trust region (after retries), and the trust-region "
                     "search did not close: no verdict is given"
                 )
-            raise _not_closing(stack, batches, chart, last.T if last is not None else T)
+            raise _not_closing(stack, batches, chart, last.T if last is not None else T, F)
     assert best is not None
     assert best.G is not None and best.b_nom is not None and best.kept is not None  # set by _search
     return PosePolytope(
@@ -1065,11 +1065,27 @@ def _describe_box(T: np.ndarray, chart: Chart) -> str:
     return f"{describe_trust_region(T, chart.name)} about the nominal pose"
 
 
-def _not_closing(stack: RowStack, batches, chart: Chart, T: np.ndarray) -> EnclosureError:
+def _slice_box(T: np.ndarray, F: np.ndarray, space: str) -> Box:
+    """The box ``x_nom + T u`` as the remainders see it: flattened along the free directions.
+
+    The guarantee covers the slice ``F (x - x_nom) = 0`` (docs/theory.md), so each
+    remainder need only hold over the box's part in it, which lies in
+    ``{x_nom + (I - F^T F) T u}``: moving along a free direction (a cylinder's spin)
+    widens no wall.
+    """
+    if F.shape[0]:
+        T = T - F.T @ (F @ T)
+    return Box(T, space)
+
+
+def _not_closing(
+    stack: RowStack, batches, chart: Chart, T: np.ndarray, F: np.ndarray | None = None
+) -> EnclosureError:
     space = "se2" if chart.name == "se2" else "se3"
-    box = Box(T, space)
+    F = np.zeros((0, T.shape[0])) if F is None else F
+    box = _slice_box(T, F, space)
     if box.rot_max > TOL.enclosure_max_rotation:
-        box = Box(T * (TOL.enclosure_max_rotation / box.rot_max), space)
+        box = _slice_box(T * (TOL.enclosure_max_rotation / box.rot_max), F, space)
     _, U = row_intervals(stack, batches, chart, box)
     grow = (U - stack.eps) / stack.eps
     k = int(np.argmax(grow))

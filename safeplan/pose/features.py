@@ -8,7 +8,9 @@ are normalised without overflow), positive bounds, the right dimensions. Later
 stages trust it.
 
 Kinds (``space="se3"``): ``face`` with ``normal`` (point and normal) or without
-(point only), ``edge`` with ``direction`` or without, ``vertex``. Kinds for
+(point only), ``edge`` with ``direction`` or without, ``vertex``, and the curved
+surfaces ``cylinder`` (a point on a cylinder's side) and ``sphere``, each with
+``normal`` or without. Kinds for
 ``space="se2"`` (planar objects): ``vertex`` and ``edge`` (direction optional).
 
 Bounds (docs/formats.md, theory "Cone, disk and ball bounds"): one number for a
@@ -33,6 +35,7 @@ from safeplan.io.values import (
     ANGLE_BOUND,
     COORDINATE,
     LENGTH_BOUND,
+    SIZE,
     at_field,
     check_keys,
     describe,
@@ -55,7 +58,12 @@ _MODEL_FIELDS = {
     "face": ("normal", "offset"),
     "edge": ("point", "direction"),
     "vertex": ("point",),
+    "cylinder": ("point", "axis", "radius"),
+    "sphere": ("centre", "radius"),
 }
+
+#: kinds whose sensed vector is a surface normal (the others sense a direction)
+_NORMAL_KINDS = ("face", "cylinder", "sphere")
 
 
 def _vector(value, dim: int, where: str, name: str) -> np.ndarray:
@@ -95,12 +103,14 @@ class Feature:
     """One sensed feature, validated.
 
     Attributes:
-        kind: ``"face"``, ``"edge"`` or ``"vertex"``.
+        kind: ``"face"``, ``"edge"``, ``"vertex"``, ``"cylinder"`` or ``"sphere"``.
         space: ``"se3"`` or ``"se2"``.
         point: (d,) sensed point, reference frame (d = 3 in se3, 2 in se2).
         direction: (d,) sensed unit normal (face) or direction (edge), or None (point only).
-        model: dict of model arrays in the object frame: ``m`` unit normal/direction,
-            ``d`` plane offset (faces, ``m . q = d``), ``u`` point on the edge / the vertex.
+        model: dict of model arrays in the object frame: ``m`` unit normal/direction
+            (faces, edges) or axis (cylinders), ``d`` plane offset (faces,
+            ``m . q = d``), ``u`` point on the edge / the vertex / a point on the axis
+            (cylinders) / the centre (spheres), ``r`` radius (cylinders, spheres).
         eps: (m,) error bounds of the sense variables, in :attr:`sense` order
             (metres for offsets and positions, radians for tilts).
         polar: tilts given as the report's polar angles (alpha, beta) of the normal.
@@ -194,7 +204,11 @@ class Feature:
         )  # fmt: skip
         check_keys(spec, allowed, where)
         kind: str | None = spec.get("kind")
-        valid_kinds = ("face", "edge", "vertex") if space == "se3" else ("edge", "vertex")
+        valid_kinds = (
+            ("face", "edge", "vertex", "cylinder", "sphere")
+            if space == "se3"
+            else ("edge", "vertex")
+        )
         if kind not in valid_kinds:
             raise InvalidInputError(
                 f"unknown kind {short_repr(kind)} for space {space}; accepted: {list(valid_kinds)}",
@@ -204,8 +218,8 @@ class Feature:
         if "point" not in spec:
             raise InvalidInputError("missing sensed point", where=f'{where}, field "point"')
         point = _vector(spec["point"], dim, where, "point")
-        dir_field = "normal" if kind == "face" else "direction"
-        other = "direction" if kind == "face" else "normal"
+        dir_field = "normal" if kind in _NORMAL_KINDS else "direction"
+        other = "direction" if kind in _NORMAL_KINDS else "normal"
         if other in spec:
             raise InvalidInputError(
                 f"a {kind} takes {dir_field!r}, not {other!r}", where=f'{where}, field "{other}"'
@@ -243,6 +257,17 @@ class Feature:
         elif kind == "edge":
             model["u"] = _vector(model_spec["point"], dim, where, "model.point")
             model["m"] = _unit_vector(model_spec["direction"], dim, where, "model.direction")
+        elif kind == "cylinder":
+            model["u"] = _vector(model_spec["point"], dim, where, "model.point")
+            model["m"] = _unit_vector(model_spec["axis"], dim, where, "model.axis")
+            model["r"] = np.asarray(
+                read_number(model_spec["radius"], at_field(where, "model.radius"), SIZE)
+            )
+        elif kind == "sphere":
+            model["u"] = _vector(model_spec["centre"], dim, where, "model.centre")
+            model["r"] = np.asarray(
+                read_number(model_spec["radius"], at_field(where, "model.radius"), SIZE)
+            )
         else:
             model["u"] = _vector(model_spec["point"], dim, where, "model.point")
 
@@ -343,7 +368,7 @@ def _bound_axes(
             if direction is not None:
                 s = float(np.linalg.norm(np.cross(a, direction)))
                 if s < TOL.bound_axis_parallel:
-                    dir_field = "normal" if kind == "face" else "direction"
+                    dir_field = "normal" if kind in _NORMAL_KINDS else "direction"
                     raise InvalidInputError(
                         f"{axis_field} is parallel to the sensed {dir_field} (|axis x "
                         f"{dir_field}| = {s:.2g}): it must have a part perpendicular to it",
@@ -426,7 +451,7 @@ def group_features(features: Sequence[Feature]) -> list[FeatureBatch]:
     for fs in groups.values():
         f0 = fs[0]
         data = {"p": np.array([f.point for f in fs])}
-        for key in ("m", "u", "d"):
+        for key in ("m", "u", "d", "r"):
             if key in f0.model:
                 data[key] = np.array([f.model[key] for f in fs])
         if f0.direction is not None:
@@ -486,7 +511,14 @@ def anchor_batches(batches: Sequence[FeatureBatch], R_nom: np.ndarray) -> tuple[
         ball = {b.model.bounds[i][0]: nb for i, (_, nb) in enumerate(rows.groups)}
         data = dict(b.data)
         if "e1" in data and not getattr(b.model, "polar", False):
-            a = tilt_axes(data["m"])[0] @ R_nom.T
+            if b.model.name == "cylinder":  # the first tilt axis along the cylinder's axis
+                a = data["m"] @ R_nom.T
+                off = np.linalg.norm(cross3(a, data["n"]), axis=-1) < TOL.bound_axis_parallel
+                a = np.where(off[:, None], tilt_axes(data["n"])[0], a)  # normal along the axis
+            elif b.model.name == "sphere":  # an object axis fixed by the normal's direction
+                a = tilt_axes(data["n"] @ R_nom)[0] @ R_nom.T
+            else:
+                a = tilt_axes(data["m"])[0] @ R_nom.T
             anchored = _plane_axes(data["n"], a)
             if ball.get("tilt"):
                 data["e1"], data["e2"] = anchored

@@ -704,6 +704,246 @@ class Edge2Point(KindModel):
         return [v.perp().dot(gap)], -eps, eps.copy()
 
 
+# ---------------------------------------------------------------- curved surfaces
+class _Curved(KindModel):
+    """A point (and normal) sensed on a cylinder's side or a sphere: shared machinery.
+
+    Model arrays: ``u`` a point on the axis (cylinder) or the centre (sphere), ``m``
+    the unit axis (cylinder), ``r`` the radius. The residuals are the radial offset
+    ``r - dist(p, axis or centre)`` (positive when the object must move along the
+    surface normal to meet the point) and, with a sensed normal, the tilts of the
+    sensed normal against the surface normal at the sensed point (the unit radial
+    direction), as for faces. Some symmetries are rotations about lines that miss
+    the sensed point (the cylinder's axis, the sphere's centre): :meth:`apply`
+    performs every symmetry exactly, so that the projected poses stay on the
+    datum's hypersurface of consistent poses.
+    """
+
+    cylinder: bool = True
+    with_normal: bool = True
+
+    def _axis_point(self, data: dict, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Axis point / centre (..., k, 3) at poses ``R`` (..., 3, 3), ``t`` (..., 3)."""
+        return np.asarray(t)[..., None, :] + data["u"] @ _rt(R)
+
+    def _radial(self, data: dict, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """``p`` minus its foot on the axis (or the centre): (..., k, 3)."""
+        w = data["p"] - self._axis_point(data, R, t)
+        if self.cylinder:
+            v = data["m"] @ _rt(R)
+            w = w - np.sum(w * v, -1)[..., None] * v
+        return w
+
+    def residual(self, data, R, t):
+        w = self._radial(data, R, t)
+        dist = np.linalg.norm(w, axis=-1)
+        offset = data["r"] - dist
+        if not self.with_normal:
+            return offset[..., None]
+        n_pred = w / np.maximum(dist, TOL.tiny)[..., None]
+        a = _rotvec_between(np.broadcast_to(data["n"], n_pred.shape), n_pred)
+        tilts = np.stack([np.sum(a * data["e1"], -1), np.sum(a * data["e2"], -1)], -1)
+        return np.concatenate([offset[..., None], tilts], -1)
+
+    def seed(self, data, R, t):
+        p, r = data["p"], data["r"]
+        k = p.shape[0]
+        Rk = np.broadcast_to(R, (k, 3, 3)).copy()
+        if self.cylinder and self.with_normal:
+            # turn the axis perpendicular to the sensed normal (the least turn)
+            n = data["n"]
+            v0 = data["m"] @ R.T
+            v1 = v0 - np.sum(v0 * n, -1)[:, None] * n
+            short = np.linalg.norm(v1, axis=-1) < TOL.zero
+            v1 = np.where(short[:, None], tilt_axes(n)[0], v1)
+            Rk = _align(v0, _unit(v1)) @ R
+        c = np.broadcast_to(t, (k, 3)) + np.einsum("kij,kj->ki", Rk, data["u"])
+        if self.with_normal:
+            gap = p - data["r"][:, None] * data["n"] - c  # the axis / centre through p - r n
+        else:
+            w = p - c
+            side = np.broadcast_to(_E3[0], w.shape)  # any direction off the axis
+            if self.cylinder:
+                v = np.einsum("kij,kj->ki", Rk, data["m"])
+                w = w - np.sum(w * v, -1)[:, None] * v
+                side = tilt_axes(v)[0]
+            dist = np.linalg.norm(w, axis=-1)
+            away = np.where((dist < TOL.zero)[:, None], side, w)  # p on the axis / centre
+            gap = (dist - r)[:, None] * _unit(away)
+        if self.cylinder:
+            v = np.einsum("kij,kj->ki", Rk, data["m"])
+            gap = gap - np.sum(gap * v, -1)[:, None] * v  # the least move of the axis
+        return Rk, np.broadcast_to(t, (k, 3)) + gap
+
+    def apply(self, data, R_y, t_y, z, mo=None):
+        """Poses after variables ``z`` from ``y``: each symmetry exactly, then the sense moves.
+
+        The symmetries are applied one after another in their order, each a rotation
+        about the line through its pivot (``p + omega x tau / |omega|^2``, where its
+        twist has ``tau = omega x (p - pivot)``) or a translation; the sense variables
+        then move the object about the sensed point as in :meth:`KindModel.apply`.
+        Both agree with :meth:`twists` to first order.
+        """
+        mo = mo if mo is not None else self.motion(data, R_y, t_y)
+        p = data["p"]
+        m = len(self.sense)
+        R, t = np.array(R_y, dtype=float), np.array(t_y, dtype=float)
+        for j in range(m, self.n_vars):
+            w, tau, zj = mo.omega[:, j], mo.tau[:, j], z[:, j]
+            ww = np.sum(w * w, -1)
+            turn = ww > 0.0
+            pivot = p + cross3(w, tau) / np.where(turn, ww, 1.0)[:, None]
+            Q = exp_so3(w * zj[:, None])
+            moved = pivot + np.einsum("kij,kj->ki", Q, t - pivot)
+            t = np.where(turn[:, None], moved, t + zj[:, None] * tau)
+            R = np.where(turn[:, None, None], Q @ R, R)
+        Q = exp_so3(np.einsum("kn,knd->kd", z[:, :m], mo.omega[:, :m]))
+        t = p + np.einsum("kij,kj->ki", Q, t - p) + np.einsum("kn,knd->kd", z[:, :m], mo.tau[:, :m])
+        return Q @ R, t
+
+    def _frame(self, data: dict, R_y: np.ndarray, t_y: np.ndarray):
+        """Axis direction (cylinder), axis point / centre and unit radial direction at ``y``."""
+        c = t_y + np.einsum("kij,kj->ki", R_y, data["u"])
+        v = np.einsum("kij,kj->ki", R_y, data["m"]) if self.cylinder else None
+        w = data["p"] - c
+        if v is not None:
+            w = w - np.sum(w * v, -1)[:, None] * v
+        radial = data["n"] if self.with_normal else _unit(w)
+        return v, c, radial
+
+    def enclosure(self, data, eps, R_nom, t_nom, box):
+        # gap = c - p with c the axis point nearest p at the nominal pose (or the centre)
+        gap = _point_gap(data, R_nom, t_nom, box, line=self.cylinder)
+        if self.cylinder:
+            v = _rotated_model(data, "m", R_nom, box)
+            rho = gap - v.times(gap.dot(v))  # from p to its foot on the axis
+        else:
+            rho = gap
+        # offset: s = n0 . w with w = -rho (from the axis / centre to p) and n0 its unit
+        # direction at the nominal pose. s <= |w| = dist <= r + e; and s = dist cos(phi)
+        # >= (r - e) cos(phi), where sin(phi) = |w_t| / dist <= D / (r - e) with D a
+        # bound of the part w_t of w perpendicular to n0 over the box
+        r, e0 = data["r"], eps[:, 0]
+        n0 = _unit(-rho.c)
+        off = rho.dot_const(-n0)
+        P0 = np.eye(3)[None] - n0[:, :, None] * n0[:, None, :]
+        tang = Vector(
+            np.einsum("kij,kj->ki", P0, rho.c), np.einsum("kij,kjn->kin", P0, rho.G), rho.M, box
+        )
+        near = r - e0
+        D = tang.sup_affine_norm()
+        cos_min = np.sqrt(np.maximum(1.0 - (D / np.maximum(near, TOL.tiny)) ** 2, 0.0))
+        low = np.where((near > 0.0) & (D < near), near * cos_min, -(r + e0))
+        models = [off]
+        lo, hi = [low], [r + e0]
+        if self.with_normal:
+            # the unit radial direction is -rho / dist, dist <= r + e: the face's tilt
+            # surrogates times dist, within (r + e) times the face's bounds
+            tilts, s = _tilt_models(rho, data, eps[:, 1:])
+            scale = (r + e0)[:, None] * s
+            models += [-tilts[0], -tilts[1]]
+            lo += [-scale[:, 0], -scale[:, 1]]
+            hi += [scale[:, 0], scale[:, 1]]
+        return models, np.column_stack(lo), np.column_stack(hi)
+
+
+class CylinderPointNormal(_Curved):
+    """Point and normal on a cylinder's side. Model: axis through ``u`` along ``m``, radius ``r``.
+
+    Sense: radial offset along the sensed normal, two tilts of the normal. Symmetry:
+    the spin about the cylinder's axis, the slide along it, and the turn about the
+    sensed normal (the axis stays perpendicular to it).
+    """
+
+    name = "cylinder"
+    sense = ("offset", "tilt1", "tilt2")
+    symmetry = ("spin", "slide", "turn")
+    bounds = (("offset", 1), ("tilt", 2))
+
+    def motion(self, data, R_y, t_y):
+        n, e1, e2 = data["n"], data["e1"], data["e2"]
+        k = n.shape[0]
+        v, c, _ = self._frame(data, R_y, t_y)
+        z = _zeros3(k)
+        spin = cross3(v, data["p"] - c)  # the spin about the axis, seen at p
+        omega = _stack_axes(k, z, e1, e2, v, z, n)
+        tau = _stack_axes(k, n, z, z, spin, v, z)
+        return Motion(omega, tau)
+
+
+class CylinderPoint(_Curved):
+    """Point on a cylinder's side, no normal. Sense: radial offset. Symmetry: five.
+
+    The spin about the axis, the slide along it, and the three rotations about the
+    sensed point (each keeps its distance to the axis).
+    """
+
+    name = "cylinder_point"
+    sense = ("offset",)
+    symmetry = ("spin", "slide", "rot_x", "rot_y", "rot_z")
+    bounds = (("offset", 1),)
+    with_normal = False
+
+    def motion(self, data, R_y, t_y):
+        k = data["p"].shape[0]
+        v, c, radial = self._frame(data, R_y, t_y)
+        z = _zeros3(k)
+        spin = cross3(v, data["p"] - c)
+        omega = _stack_axes(k, z, v, z, _E3[0], _E3[1], _E3[2])
+        tau = _stack_axes(k, radial, spin, v, z, z, z)
+        return Motion(omega, tau)
+
+
+class SpherePointNormal(_Curved):
+    """Point and normal on a sphere. Model: centre ``u``, radius ``r``.
+
+    Sense: radial offset along the sensed normal, two tilts of the normal. Symmetry:
+    the three rotations about the centre.
+    """
+
+    name = "sphere"
+    sense = ("offset", "tilt1", "tilt2")
+    symmetry = ("turn1", "turn2", "spin")
+    bounds = (("offset", 1), ("tilt", 2))
+    cylinder = False
+
+    def motion(self, data, R_y, t_y):
+        n, e1, e2 = data["n"], data["e1"], data["e2"]
+        k = n.shape[0]
+        _, c, _ = self._frame(data, R_y, t_y)
+        lever = data["p"] - c
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, e1, e2, e1, e2, n)
+        tau = _stack_axes(k, n, z, z, cross3(e1, lever), cross3(e2, lever), cross3(n, lever))
+        return Motion(omega, tau)
+
+
+class SpherePoint(_Curved):
+    """Point on a sphere, no normal. Sense: radial offset. Symmetry: five.
+
+    Two rotations about the centre (about axes perpendicular to the radial
+    direction: the point slides over the sphere) and the three rotations about the
+    sensed point.
+    """
+
+    name = "sphere_point"
+    sense = ("offset",)
+    symmetry = ("turn1", "turn2", "rot_x", "rot_y", "rot_z")
+    bounds = (("offset", 1),)
+    cylinder = False
+    with_normal = False
+
+    def motion(self, data, R_y, t_y):
+        k = data["p"].shape[0]
+        _, c, radial = self._frame(data, R_y, t_y)
+        a1, a2 = tilt_axes(radial)
+        lever = data["p"] - c
+        z = _zeros3(k)
+        omega = _stack_axes(k, z, a1, a2, _E3[0], _E3[1], _E3[2])
+        tau = _stack_axes(k, radial, cross3(a1, lever), cross3(a2, lever), z, z, z)
+        return Motion(omega, tau)
+
+
 #: (space, kind name, has direction, polar) -> model
 KINDS: dict[tuple[str, str, bool], KindModel] = {
     ("se3", "face", True): FacePointNormal(),
@@ -711,6 +951,10 @@ KINDS: dict[tuple[str, str, bool], KindModel] = {
     ("se3", "edge", True): EdgePointDirection(),
     ("se3", "edge", False): EdgePoint(),
     ("se3", "vertex", False): Vertex(),
+    ("se3", "cylinder", True): CylinderPointNormal(),
+    ("se3", "cylinder", False): CylinderPoint(),
+    ("se3", "sphere", True): SpherePointNormal(),
+    ("se3", "sphere", False): SpherePoint(),
     ("se2", "vertex", False): Vertex2(),
     ("se2", "edge", True): Edge2PointDirection(),
     ("se2", "edge", False): Edge2Point(),

@@ -62,10 +62,47 @@ def weighted_residuals(batches: Sequence[FeatureBatch], R: np.ndarray, t: np.nda
     )
 
 
+#: kinds sensed on curved surfaces (their normals pair with no fixed model vector)
+_CURVED = ("cylinder", "cylinder_point", "sphere", "sphere_point")
+
+
+def _cylinder_axes(
+    batches: Sequence[FeatureBatch], R0: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs (model axis, sensed axis) of cylinders whose sensed normals fix their axis.
+
+    The axis is perpendicular to every normal sensed on the side: the direction of
+    least spread of the normals, when they span a plane. Its sign is the one closest
+    to ``R0 m`` (the rotation from the other vectors), else any.
+    """
+    a, b, w = [], [], []
+    for bt in batches:
+        if bt.model.name != "cylinder":
+            continue
+        m = bt.data["m"]
+        for axis in np.unique(m, axis=0):  # one cylinder per model axis
+            sel = np.all(m == axis, axis=1)
+            n = bt.data["n"][sel]
+            ev, V = np.linalg.eigh(n.T @ n)
+            if n.shape[0] < 2 or ev[1] <= TOL.unit * max(ev[2], TOL.zero):
+                continue  # parallel normals: the axis is not fixed
+            v = V[:, 0]
+            if R0 is not None and float(v @ (R0 @ axis)) < 0.0:
+                v = -v
+            a.append(axis / np.linalg.norm(axis))
+            b.append(v)
+            w.append(float(np.sum(1.0 / np.mean(bt.eps[sel, 1:], axis=1) ** 2)))
+    if not a:
+        return np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0)
+    return np.array(a), np.array(b), np.array(w)
+
+
 def _vector_pairs(batches: Sequence[FeatureBatch]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Model vectors a (object frame), sensed vectors b and weights for Wahba."""
     a, b, w = [], [], []
     for bt in batches:
+        if bt.model.name in _CURVED:
+            continue  # a surface normal of a curved surface is no fixed model vector
         if "n" in bt.data:
             tilt = bt.eps[:, -2:] if bt.model.space == "se3" else bt.eps[:, -1:]
             a.append(bt.data["m"])
@@ -92,8 +129,20 @@ def _vector_pairs(batches: Sequence[FeatureBatch]) -> tuple[np.ndarray, np.ndarr
 
 
 def _wahba(batches: Sequence[FeatureBatch]) -> np.ndarray:
-    """Orientation from vector pairs; minimal rotation where they leave freedom."""
+    """Orientation from vector pairs; minimal rotation where they leave freedom.
+
+    Cylinders sensed with normals add their axes (:func:`_cylinder_axes`), signed by
+    the rotation the other pairs give.
+    """
     a, b, w = _vector_pairs(batches)
+    if any(bt.model.name == "cylinder" for bt in batches):
+        R0 = _wahba_pairs(a, b, w, batches) if a.shape[0] else None
+        ca, cb, cw = _cylinder_axes(batches, R0)
+        a, b, w = np.vstack([a, ca]), np.vstack([b, cb]), np.concatenate([w, cw])
+    return _wahba_pairs(a, b, w, batches)
+
+
+def _wahba_pairs(a, b, w, batches: Sequence[FeatureBatch]) -> np.ndarray:
     d = batches[0].data["p"].shape[1]
     if a.shape[0] == 0:
         return np.eye(d)
@@ -188,10 +237,26 @@ def _translation(batches: Sequence[FeatureBatch], R: np.ndarray) -> np.ndarray:
             rows.append(P.reshape(-1, d))
             rhs.append(np.einsum("kij,kj->ki", P, p - data["u"] @ R.T).reshape(-1))
             wts.append(np.repeat(1.0 / np.mean(bt.eps[:, : d - 1], axis=1), d))
+        elif name == "sphere":  # the centre lies at p - r n
+            rows.append(np.tile(np.eye(d), (bt.k, 1)))
+            c = p - data["r"][:, None] * data["n"]
+            rhs.append((c - data["u"] @ R.T).reshape(-1))
+            wts.append(np.repeat(1.0 / bt.eps[:, 0], d))
+        elif name == "cylinder":  # the axis passes through p - r n
+            v = data["m"] @ R.T
+            P = np.eye(d)[None] - v[:, :, None] * v[:, None, :]
+            c = p - data["r"][:, None] * data["n"]
+            rows.append(P.reshape(-1, d))
+            rhs.append(np.einsum("kij,kj->ki", P, c - data["u"] @ R.T).reshape(-1))
+            wts.append(np.repeat(1.0 / bt.eps[:, 0], d))
+        elif name in _CURVED:
+            continue  # a point alone on a curved surface gives no linear equation
         else:
             rows.append(np.tile(np.eye(d), (bt.k, 1)))
             rhs.append((p - data["u"] @ R.T).reshape(-1))
             wts.append((1.0 / bt.eps[:, :d]).reshape(-1))
+    if not rows:  # points on curved surfaces only: start at their centroid
+        return np.mean(np.vstack([bt.data["p"] - bt.data["u"] @ R.T for bt in batches]), axis=0)
     A = np.vstack(rows)
     y = np.concatenate(rhs)
     w = np.concatenate(wts)
@@ -280,10 +345,16 @@ def estimate_nominal(
     r = weighted_residuals(batches, R, t)
     cost = float(r @ r)
     it = 0
+    # steps in units that compare rotations as length_scale * rad; directions the data
+    # leave free (singular values below the free-direction test's) take no step, so
+    # that rounding in the differences cannot push the pose far along them
+    scale = np.ones(n)
+    scale[3 if n == 6 else 2 :] = 1.0 / length_scale
     while it < TOL.nominal_iters:
         it += 1
         Jr = _residual_jacobian(batches, R, t, r)
-        step, *_ = np.linalg.lstsq(Jr, -r, rcond=TOL.nominal_rcond)
+        step, *_ = np.linalg.lstsq(Jr * scale[None, :], -r, rcond=TOL.nominal_rcond)
+        step = step * scale
         lam = 1.0
         improved = False
         while lam > TOL.nominal_min_step:

@@ -11,7 +11,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -147,7 +146,7 @@ class PosePolytope:
                 "half_widths": np.sum(np.abs(self.trust_region), axis=1).tolist(),
             }
             # a hand-built polytope may give a trust region without widening
-            doc["widening"] = cast(np.ndarray, self.widening).tolist()
+            doc["widening"] = None if self.widening is None else self.widening.tolist()
         return doc
 
     # ------------------------------------------------------------------ constructors

@@ -66,7 +66,8 @@ def sample_consistent_poses(
     """Poses satisfying every datum's bounds EXACTLY (the non-linearised consistent set).
 
     Candidates are hit-and-run samples of the polytope grown by ``grow`` about its
-    Chebyshev centre; those passing :meth:`PoseBounds.is_consistent` are kept.
+    Chebyshev centre (cut to a slab of ``TOL.sampling_scale_rad`` along free
+    directions); those passing :meth:`PoseBounds.is_consistent` are kept.
 
     Args:
         bounds: a :class:`safeplan.pose.PoseBounds`.
@@ -75,6 +76,13 @@ def sample_consistent_poses(
         grow: growth factor of the candidate region (covers linearisation error).
     """
     P = bounds.polytope
+    if not P.bounded:  # free directions: candidates within a slab along them
+        F = P.free_directions
+        h = TOL.sampling_scale_rad
+        x0 = P.x_nominal
+        P = PosePolytope(
+            np.vstack([P.A, F, -F]), np.concatenate([P.b, F @ x0 + h, h - F @ x0]), x0, P.chart
+        )
     c, _ = P.chebyshev
     big = PosePolytope(P.A, P.A @ c + grow * (P.b - P.A @ c), P.x_nominal, P.chart)
     chart = bounds.chart("se2" if bounds.space == "se2" else "local")

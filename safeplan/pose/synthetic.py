@@ -18,16 +18,23 @@ from safeplan.pose.features import Feature, group_features
 from safeplan.pose.rotations import exp_so3, tilt_axes
 
 __all__ = [
+    "CURVED_KINDS",
     "FEATURE_KINDS",
     "box_features",
+    "cylinder_features",
     "l_bracket_mesh",
     "polyhedron_elements",
     "polyhedron_features",
     "random_pose",
+    "sphere_features",
 ]
 
 #: kind names accepted by :func:`box_features`
 FEATURE_KINDS = ("face", "face_point", "edge", "edge_point", "vertex")
+
+#: kind names accepted by :func:`cylinder_features` (``cap``: a face on an end) and
+#: :func:`sphere_features` (``sphere``, ``sphere_point``)
+CURVED_KINDS = ("cylinder", "cylinder_point", "cap", "cap_point", "sphere", "sphere_point")
 
 
 def random_pose(rng: np.random.Generator, position_scale: float = 0.5) -> Pose:
@@ -331,3 +338,121 @@ def l_bracket_mesh(
         F.append([i, j, k + j])
         F.append([i, k + j, k + i])
     return V, np.array(F)
+
+
+def _curved_spec(rng, kind, model, q, normal, pose: Pose, ep, et, fill) -> dict:
+    """A point (and normal) on a curved surface: moved along the normal, the normal tilted."""
+    R, t = pose.rotation, pose.position
+    n_true = R @ normal
+    p = R @ q + t + rng.uniform(-fill, fill) * ep * n_true
+    spec = {"kind": kind, "model": model, "point": p.tolist(), "bounds": {"offset": ep}}
+    if et is not None:
+        spec["normal"] = _perturb_dir(rng, n_true, fill * et).tolist()
+        spec["bounds"]["tilt"] = et
+    return spec
+
+
+def _checked(rng, make, pose: Pose) -> dict:
+    """``make()`` redrawn (up to 50 times) until the true pose meets the datum exactly."""
+    spec = make()
+    for _ in range(50):
+        f = Feature.from_dict(spec)
+        r = f.bound_ratios(
+            f.model_kind.residual(group_features([f])[0].data, pose.rotation, pose.position)[0]
+        )
+        if np.all(r <= 1.0):
+            break
+        spec = make()
+    return spec
+
+
+def cylinder_features(
+    rng: np.random.Generator,
+    radius: float,
+    length: float,
+    pose: Pose,
+    kinds: Sequence[str],
+    position_error_m: float = 1e-3,
+    tilt_error_rad: float = np.radians(0.5),
+    fill: float = 0.95,
+) -> list[dict]:
+    """Sensed-feature dicts of a solid cylinder (axis z, centred) at the true ``pose``.
+
+    Args:
+        rng: seeded generator.
+        radius: cylinder radius, metres.
+        length: cylinder length along its z axis, metres.
+        pose: true pose (object -> reference frame).
+        kinds: per feature: ``cylinder`` (a point and normal on the side),
+            ``cylinder_point`` (a side point), ``cap`` / ``cap_point`` (a face
+            feature on an end cap, the two ends in turn).
+        position_error_m: bound on every offset.
+        tilt_error_rad: bound on every tilt (a cone).
+        fill: errors are drawn within ``fill`` of the bounds.
+
+    Returns:
+        Feature dicts whose data are consistent with ``pose`` within their bounds.
+    """
+    model = {"point": [0.0, 0.0, 0.0], "axis": [0.0, 0.0, 1.0], "radius": float(radius)}
+
+    def make(kind: str, sign: float) -> dict:
+        et = tilt_error_rad if kind in ("cylinder", "cap") else None
+        if kind in ("cylinder", "cylinder_point"):
+            th = rng.uniform(0.0, 2.0 * np.pi)
+            nq = np.array([np.cos(th), np.sin(th), 0.0])
+            q = radius * nq + np.array([0.0, 0.0, rng.uniform(-0.45, 0.45) * length])
+            return _curved_spec(rng, "cylinder", model, q, nq, pose, position_error_m, et, fill)
+        m = np.array([0.0, 0.0, sign])
+        a = rng.uniform(0.0, 2.0 * np.pi)
+        q = 0.7 * radius * np.sqrt(rng.uniform()) * np.array([np.cos(a), np.sin(a), 0.0])
+        q[2] = sign * length / 2
+        face = {"normal": m.tolist(), "offset": length / 2}
+        return _curved_spec(rng, "face", face, q, m, pose, position_error_m, et, fill)
+
+    out = []
+    caps = 0
+    for kind in kinds:
+        if kind not in CURVED_KINDS[:4]:
+            raise ValueError(
+                f"unknown cylinder feature kind {kind!r}; accepted: {CURVED_KINDS[:4]}"
+            )
+        sign = 1.0 if caps % 2 == 0 else -1.0
+        caps += kind in ("cap", "cap_point")
+        out.append(_checked(rng, lambda kind=kind, sign=sign: make(kind, sign), pose))
+    return out
+
+
+def sphere_features(
+    rng: np.random.Generator,
+    radius: float,
+    pose: Pose,
+    kinds: Sequence[str],
+    position_error_m: float = 1e-3,
+    tilt_error_rad: float = np.radians(0.5),
+    fill: float = 0.95,
+    centre: Sequence[float] = (0.0, 0.0, 0.0),
+) -> list[dict]:
+    """Sensed-feature dicts of a sphere of ``radius`` about ``centre`` (object frame).
+
+    ``kinds``: per feature ``sphere`` (point and normal) or ``sphere_point``; the
+    other arguments as for :func:`cylinder_features`.
+    """
+    c = np.asarray(centre, float)
+    model = {"centre": c.tolist(), "radius": float(radius)}
+    out = []
+    for kind in kinds:
+        if kind not in ("sphere", "sphere_point"):
+            raise ValueError(
+                f"unknown sphere feature kind {kind!r}; accepted: sphere, sphere_point"
+            )
+
+        def make(normal=kind == "sphere"):
+            nq = rng.normal(size=3)
+            nq /= np.linalg.norm(nq)
+            return _curved_spec(
+                rng, "sphere", model, c + radius * nq, nq, pose, position_error_m,
+                tilt_error_rad if normal else None, fill,
+            )  # fmt: skip
+
+        out.append(_checked(rng, make, pose))
+    return out

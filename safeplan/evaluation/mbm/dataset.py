@@ -17,7 +17,7 @@ import subprocess
 import sys
 import tarfile
 from pathlib import Path
-from typing import IO, Any, cast
+from typing import Any
 
 from safeplan.errors import SafeplanError
 
@@ -56,7 +56,9 @@ def fetch_problems(cache: str | Path) -> Path:
             member = next((m for m in tf.getmembers() if m.name.endswith(_SDIST_MEMBER)), None)
             if member is None:
                 raise SafeplanError(f"{sdist} has no {_SDIST_MEMBER}")
-            src = cast(IO[bytes], tf.extractfile(member))  # a regular file: not None
+            src = tf.extractfile(member)
+            if src is None:
+                raise SafeplanError(f"{sdist}: {member.name} is not a regular file")
             tmp = inner.with_suffix(".part")
             with tmp.open("wb") as dst:
                 shutil.copyfileobj(src, dst)
