@@ -17,7 +17,7 @@ sufficient condition). Where it fails the swept hull is checked the same way (th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -223,7 +223,7 @@ def check_clearance(
     R_ref_world = model.R_nominal @ T_obj[:3, :3].T
     shape = model.shape
     hull_geom = fcl_.shape_object(shape, T_obj)
-    nominal_pieces = None if shape.is_convex else inflate(model, "none").pieces
+    nominal_pieces: tuple[Shape, ...] = () if shape.is_convex else inflate(model, "none").pieces
     swept_cache: list[SweptHull] = [swept] if swept is not None else []
 
     def get_swept() -> SweptHull:
@@ -272,7 +272,7 @@ def check_clearance(
                 shape.is_convex
                 or any(
                     fcl_.collide(fcl_.shape_object(p, T_obj), geom)
-                    for p in cast("tuple[Shape, ...]", nominal_pieces)  # set when not convex
+                    for p in nominal_pieces  # the convex pieces of a non-convex object
                 )
             ):
                 colliding = True

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -412,11 +412,11 @@ class MarginModel:
     def padding(self) -> Padding:
         """The scalar pad ``max_d margin(d)`` (see :class:`Padding`)."""
         if self.method == "vertices":
+            V, swept = self.vertex_data()
             if self.shape.rotation_invariant:
-                V = cast(np.ndarray, self.vertices)  # set by the vertices method
                 lin = float(np.max(np.linalg.norm(V[:, :3], axis=1)))
             else:
-                pts_obj = self.swept_points @ self.R_nominal
+                pts_obj = swept @ self.R_nominal
                 lin = float(np.max(self.shape.distance_to_points(pts_obj)))
             return Padding(lin + self.remainder_m, lin, float(self.remainder_m), True)
         if not self.polytope.bounded:

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import cast
 
 import numpy as np
 
@@ -110,8 +109,9 @@ class ValidityChecker:
             joints.append(lp.joint)
             T_jb.append(lp.T_joint_piece)
             geoms.append(lp.piece.geometry)
-            # robot pieces come with vertices (None would fail here as before)
-            points.append(_apply(lp.T_joint_piece, cast(np.ndarray, lp.piece.vertices)))
+            if lp.piece.vertices is None:  # robot links are always made from shapes
+                raise PlanningError(f"robot piece {lp.name!r} has no polytope vertices")
+            points.append(_apply(lp.T_joint_piece, lp.piece.vertices))
             pads.append(0.0)
         n_robot = len(names)
         if attached is not None:
