@@ -11,6 +11,7 @@ Importing ``safeplan`` is cheap: heavy backends are imported by the modules that
 
 from __future__ import annotations
 
+from safeplan._lazy import lazy_attributes
 from safeplan.errors import (
     InconsistentDataError,
     InvalidInputError,
@@ -67,12 +68,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str):
-    """Import a public entry point's module on first use."""
-    try:
-        module = _LAZY[name]
-    except KeyError:
-        raise AttributeError(f"module 'safeplan' has no attribute {name!r}") from None
-    import importlib
-
-    return getattr(importlib.import_module(module), name)
+__getattr__ = lazy_attributes(__name__, _LAZY)

@@ -61,7 +61,7 @@ def _safeplan_imports(path: Path) -> list[str]:
     return [m for m in out if m == "safeplan" or m.startswith("safeplan.")]
 
 
-#: what each stage may import besides errors, tolerances, io.files / io.values / io.yaml_
+#: what each stage may import besides errors, tolerances, _lazy, io.files / io.values / io.yaml_
 #: (docs/architecture.md, "Who imports whom")
 MAY_IMPORT = {
     "adapters": set(),
@@ -71,7 +71,7 @@ MAY_IMPORT = {
     "collision": {"adapters", "geometry", "pose", "margins", "io.moveit"},
     "planning": {"adapters", "geometry"},
 }
-_LEAVES = {"errors", "tolerances", "io.files", "io.values", "io.yaml_"}
+_LEAVES = {"errors", "tolerances", "_lazy", "io.files", "io.values", "io.yaml_"}
 #: the geometry stage's shape values, which adapters may build (Pinocchio's link shapes)
 #: or read (FCL); nothing else of a stage
 SHAPE_MODULES = {

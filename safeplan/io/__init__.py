@@ -15,8 +15,9 @@ and the stages can use the readers without importing the loaders.
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from safeplan._lazy import lazy_attributes
 
 if TYPE_CHECKING:  # pragma: no cover
     from safeplan.io.files import read_document
@@ -63,10 +64,4 @@ _HOME = {
 }
 
 
-def __getattr__(name: str):
-    """Import a public name's module on first use."""
-    try:
-        module = _HOME[name]
-    except KeyError:
-        raise AttributeError(f"module 'safeplan.io' has no attribute {name!r}") from None
-    return getattr(importlib.import_module(f"safeplan.io.{module}"), name)
+__getattr__ = lazy_attributes(__name__, {k: f".{v}" for k, v in _HOME.items()})

@@ -10,8 +10,9 @@ that use them (``safeplan.planning.robot_model``, ``.validity``, ``.planner``).
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from safeplan._lazy import lazy_attributes
 
 if TYPE_CHECKING:  # pragma: no cover
     from safeplan.planning.bodies import AttachedObject, Obstacle
@@ -52,10 +53,4 @@ _HOME = {
 }
 
 
-def __getattr__(name: str):
-    """Import a public name's module on first use (keeps ``import safeplan.planning`` light)."""
-    try:
-        module = _HOME[name]
-    except KeyError:
-        raise AttributeError(f"module 'safeplan.planning' has no attribute {name!r}") from None
-    return getattr(importlib.import_module(f"safeplan.planning.{module}"), name)
+__getattr__ = lazy_attributes(__name__, {k: f".{v}" for k, v in _HOME.items()})
