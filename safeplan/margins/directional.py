@@ -96,12 +96,14 @@ def unit_directions(directions: ArrayLike, where: str = "directions") -> np.ndar
 
 
 def fibonacci_directions(k: int) -> np.ndarray:
-    """(k, 3) unit directions spread evenly over the sphere (deterministic)."""
-    i = np.arange(k) + 0.5
-    z = 1.0 - 2.0 * i / k
-    rho = np.sqrt(np.maximum(1.0 - z * z, 0.0))
-    phi = i * np.pi * (3.0 - np.sqrt(5.0))
-    return np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    """(k, 3) unit directions spread evenly over the sphere (deterministic).
+
+    The Fibonacci lattice of :func:`safeplan.geometry.circumscribe.fibonacci_sphere`
+    (a writable copy).
+    """
+    from safeplan.geometry.circumscribe import fibonacci_sphere
+
+    return np.array(fibonacci_sphere(k))
 
 
 def describe_pose_direction(v: ArrayLike) -> str:
