@@ -135,6 +135,14 @@ class Tolerances:
         sampling_scale_m: search unit of a position axis whose first-order extent
             is not finite.
         sampling_scale_rad: the same for a rotation axis.
+        export_grid_m: spacing of the grid exported mesh vertices are snapped to
+            (``safeplan inflate``, safeplan/margins/export.py): ``2**-20`` m (0.95 um),
+            exact in float32 (STL, PLY, glTF) below 16 m, and distinct vertices stay
+            distinct at OBJ's 8 decimals, so files hold the vertices reported.
+        export_guard_m: least outward shift (m) of every face of an exported convex
+            piece beyond the snapping, so that OBJ's 8 decimals never cut into it.
+        export_guard_rel: the same relative to the piece's largest coordinate (float32
+            rounding of coordinates beyond 16 m).
     """
 
     zero: float = 1e-12
@@ -214,6 +222,9 @@ class Tolerances:
     sampling_ftol: float = 1e-12
     sampling_scale_m: float = 1e-3
     sampling_scale_rad: float = 1e-2
+    export_grid_m: float = 2.0**-20
+    export_guard_m: float = 1e-7
+    export_guard_rel: float = 2.0**-21
 
 
 TOL = Tolerances()

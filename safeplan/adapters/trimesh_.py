@@ -1,4 +1,4 @@
-"""Thin adapter around trimesh: read mesh files, build meshes, mesh topology.
+"""Thin adapter around trimesh: read and write mesh files, build meshes, mesh topology.
 
 Everything that leaves this module is numpy: vertices (n, 3) float, triangles (m, 3)
 int, and the plain arrays of :class:`MeshTopology`. trimesh objects stay inside.
@@ -13,7 +13,15 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-__all__ = ["MeshTopology", "cylinder_mesh", "load_mesh", "topology", "watertight_volume"]
+__all__ = [
+    "MESH_EXPORT_TYPES",
+    "MeshTopology",
+    "cylinder_mesh",
+    "export_mesh",
+    "load_mesh",
+    "topology",
+    "watertight_volume",
+]
 
 
 def load_mesh(path: str) -> tuple[np.ndarray, np.ndarray]:
@@ -76,3 +84,27 @@ def topology(vertices: np.ndarray, faces: np.ndarray) -> MeshTopology:
         adjacency_angles=np.asarray(mesh.face_adjacency_angles, float),
         adjacency_edges=np.asarray(mesh.face_adjacency_edges, np.int64),
     )
+
+
+#: file suffixes :func:`export_mesh` writes, and trimesh's name of each format
+MESH_EXPORT_TYPES = {".stl": "stl", ".obj": "obj", ".ply": "ply", ".glb": "glb"}
+
+
+def export_mesh(vertices: np.ndarray, faces: np.ndarray, suffix: str) -> bytes:
+    """The bytes of a mesh file (binary STL, OBJ, binary PLY or glTF binary) of a mesh.
+
+    The mesh is written as given (``process=False``: no vertex merging or reordering),
+    coordinates as they are (metres for safeplan); the caller writes the bytes.
+
+    Args:
+        vertices: (n, 3) vertex positions.
+        faces: (m, 3) vertex indices of the triangles.
+        suffix: one of :data:`MESH_EXPORT_TYPES` (``".stl"``, ...).
+
+    Raises:
+        KeyError: unknown suffix (the caller validates it first).
+    """
+    file_type = MESH_EXPORT_TYPES[suffix.lower()]
+    mesh = trimesh.Trimesh(np.asarray(vertices, float), np.asarray(faces, np.int64), process=False)
+    data = mesh.export(file_type=file_type)
+    return data.encode("utf-8") if isinstance(data, str) else bytes(data)

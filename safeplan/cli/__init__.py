@@ -69,6 +69,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "bounds": ("safeplan.cli.bounds_cmd", "nominal pose and pose-constraint extents"),
     "margin": ("safeplan.cli.margin_cmd", "directional margins of the scenario's object"),
     "check": ("safeplan.cli.check_cmd", "clearance check of the object in a scene"),
+    "inflate": ("safeplan.cli.inflate_cmd", "write the inflated object for other stacks"),
     "plan": ("safeplan.cli.plan_cmd", "plan a certified path for a task file"),
 }
 
