@@ -282,7 +282,8 @@ def test_text_summary_names_counts_volumes_and_files(tmp_path, capsys):
     [
         (["--out", "{d}/hull.step"], "--out"),
         (["--out", "{d}/hull"], "--out"),
-        (["--out", "/nonexistent-dir/hull.stl"], "/nonexistent-dir/hull.stl"),
+        (["--out", "/nonexistent-dir/hull.stl"], "/nonexistent-dir/hull.stl (flag --out)"),
+        (["--moveit", "tool0", "/nonexistent-dir/h.yaml"], "does not exist"),
         (["--pieces"], "--pieces"),
         (["--touch", "finger"], "--touch"),
         (["--parent-pose", "0", "0", "0", "0", "0", "0", "1"], "--parent-pose"),

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from safeplan.cli.output import (
+    OutputError,
     add_method_argument,
     check_writable,
     guarantee_json,
@@ -193,7 +194,10 @@ def _validate(args: argparse.Namespace) -> _Outputs:
     for flag, p in named:
         if p is None:
             continue
-        check_writable(p)
+        try:
+            check_writable(p)
+        except OutputError as exc:
+            raise OutputError(f"{p} (flag {flag})", exc.reason) from exc
         key = os.path.realpath(p)
         if key in seen:
             raise InvalidInputError(
@@ -267,7 +271,7 @@ def run(args: argparse.Namespace) -> int:
         doc = export.moveit_collision_object(meshes, args.id, str(frame))
         path = write_atomic(outputs.collision_object, export.yaml_text(doc))
         wrote(path, "moveit collision object", str(frame))
-    if outputs.urdf is not None and outputs.urdf_mesh is not None:
+    if outputs.urdf is not None and outputs.urdf_mesh is not None and T_parent_frame is not None:
         parent = args.urdf[0]
         V, F = geometry.transformed(T_parent_frame).merged()
         wrote(
