@@ -180,6 +180,23 @@ def test_fuzz_margin_on_broken_scenarios(tree, data, options, as_json):
     _fuzz(tree, ["margin", str(path), *options, *extra, *(["--json"] if as_json else [])])
 
 
+@settings(CLI, max_examples=30)
+@given(data=st.data(), options=_METHOD, as_json=st.booleans())
+def test_fuzz_inflate_on_broken_scenarios(tree, data, options, as_json):
+    path = data.draw(_broken(tree, OBJECT_SCENARIOS))
+    extra = data.draw(
+        st.sampled_from(
+            [
+                ["--out", "hull.stl"],
+                ["--mode", "padding", "--out", "hull.obj", "--pieces"],
+                ["--moveit", "tool0", "attached.yaml", "--touch", "finger"],
+                ["--urdf", "tool0", "held.urdf"],
+            ]
+        )
+    )
+    _fuzz(tree, ["inflate", str(path), *options, *extra, *(["--json"] if as_json else [])])
+
+
 @CLI
 @given(data=st.data(), options=_METHOD, as_json=st.booleans())
 def test_fuzz_check_on_broken_scenarios_and_scenes(tree, data, options, as_json):
@@ -272,7 +289,7 @@ def garbage_argv(draw, tree: Path, command: str) -> list[str]:
 
 
 @settings(CLI, max_examples=120)
-@given(data=st.data(), command=st.sampled_from(["bounds", "margin", "check", "plan"]))
+@given(data=st.data(), command=st.sampled_from(["bounds", "margin", "check", "plan", "inflate"]))
 def test_fuzz_garbage_arguments(tree, data, command):
     _fuzz(tree, data.draw(garbage_argv(tree, command)))
 
