@@ -131,3 +131,37 @@ def test_a_mistyped_grasp_link_is_named_before_any_frame_check(tmp_path):
     path.write_text(text)
     with pytest.raises(InvalidInputError, match=r"grasp.link.*no link or frame 'tool_0'"):
         load_task(path)
+
+
+def test_joint_limits_narrow_the_robot_and_are_checked(demo_dir):
+    doc = _demo_doc(demo_dir)
+    base = load_task(_write(demo_dir, doc))
+    names = base.robot.joint_names
+    doc["joint_limits"] = {names[0]: [-1.0, 2.0], names[5]: [-2.8, 2.8]}
+    task = load_task(_write(demo_dir, doc))
+    assert task.robot.lower[0] == -1.0 and task.robot.upper[0] == 2.0
+    assert task.robot.lower[5] == -2.8 and task.robot.upper[5] == 2.8
+    np.testing.assert_array_equal(task.robot.lower[1:5], base.robot.lower[1:5])
+    # the planner sees the narrowed limits: a goal outside them is refused
+    assert "outside its limits" in (task.robot.limit_violation([2.5, 0, 0, 0, 0, 0]) or "")
+
+
+@pytest.mark.parametrize(
+    ("limits", "match"),
+    [
+        ({"no_such_joint": [0, 1]}, r'joint_limits.no_such_joint".*unknown joint'),
+        ({"J0": [1.0, 0.5]}, r"must be below upper"),
+        ({"J0": [-100.0, 0.5]}, r"widens the URDF's limits"),
+        ({"J0": [0.0]}, r'joint_limits\.\w+": expected \[lower, upper\]'),
+        ({"J0": ["a", 1]}, r"not a number"),
+        ([1, 2], r'field "joint_limits"'),
+    ],
+)
+def test_bad_joint_limits_name_the_field(demo_dir, limits, match):
+    doc = _demo_doc(demo_dir)
+    names = load_task(_write(demo_dir, doc)).robot.joint_names
+    if isinstance(limits, dict) and "J0" in limits:
+        limits = {names[0]: limits["J0"]}
+    doc["joint_limits"] = limits
+    with pytest.raises(SafeplanError, match=match):
+        load_task(_write(demo_dir, doc))

@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -66,7 +66,7 @@ __all__ = [
 
 _TASK_FIELDS = (
     "robot", "scene", "grasp", "start", "goal", "request", "planner", "time_limit",
-    "seed", "inflation", "name", "description", "simplify", "method",
+    "seed", "inflation", "name", "description", "simplify", "method", "joint_limits",
 )  # fmt: skip
 _GRASP_FIELDS = ("link", "object", "sensing", "touching")
 
@@ -128,6 +128,20 @@ def _resolve(base: Path, value, where: str) -> Path:
         raise InvalidInputError("expected a file path", where=where)
     p = Path(value)
     return p if p.is_absolute() else base / p
+
+
+def _joint_limits(spec: Any) -> dict[str, np.ndarray]:
+    """``joint_limits: {name: [lower, upper]}`` (checked against the robot by the caller)."""
+    read_mapping(spec, 'field "joint_limits"', "joint_limits", "of joint names to [lower, upper]")
+    out = {}
+    for name, value in spec.items():
+        if not isinstance(name, str):
+            raise InvalidInputError(
+                f"expected a joint name, got {describe(name)}", 'field "joint_limits"'
+            )
+        where = f'field "joint_limits.{name}"'
+        out[name] = read_vector(value, 2, where, JOINT_VALUE, what="[lower, upper]")
+    return out
 
 
 def _robot(spec, base: Path):
@@ -513,6 +527,8 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
             scene = load_scene(_resolve(base, doc["scene"], 'field "scene"'), with_robot=True)
         # link padding and scale, allowed collisions, attached objects of a MoveIt scene
         robot = robot.with_scene(scene.robot_content)
+    if doc.get("joint_limits") is not None:
+        robot = robot.with_joint_limits(_joint_limits(doc["joint_limits"]))
     grasp = _grasp(doc["grasp"], base, robot) if doc.get("grasp") is not None else None
     if grasp is not None:
         robot.frame(grasp.link)  # raises if the link does not exist

@@ -9,6 +9,7 @@ circumscribed polytopes). Nothing Pinocchio-specific leaks out.
 from __future__ import annotations
 
 import copy
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,6 +190,47 @@ class RobotModel:
         info = self.frame(frame)
         J = self.joint_placements(self.configuration(q))
         return J[info.joint] @ info.T_joint_frame
+
+    def with_joint_limits(self, limits: Mapping[str, Sequence[float]]) -> RobotModel:
+        """This robot with some joints' limits narrowed (a task's ``joint_limits``).
+
+        Args:
+            limits: joint name -> ``(lower, upper)``, inside the URDF's limits.
+
+        Returns:
+            A new model (this one when ``limits`` is empty); its ``base`` is unchanged.
+
+        Raises:
+            InvalidInputError: an unknown joint, ``lower >= upper``, or limits that
+                widen the URDF's (naming the joint).
+        """
+        if not limits:
+            return self
+        joints = list(self.joints)
+        for name, value in limits.items():
+            where = f'field "joint_limits.{name}"'
+            if name not in self.joint_names:
+                raise InvalidInputError(
+                    f"unknown joint (the robot's: {', '.join(self.joint_names)})", where
+                )
+            lo, hi = (float(v) for v in value)
+            if not lo < hi:
+                raise InvalidInputError(f"lower {lo:.6g} must be below upper {hi:.6g}", where)
+            k = self.joint_names.index(name)
+            j = joints[k]
+            if lo < j.lower or hi > j.upper:
+                raise InvalidInputError(
+                    f"[{lo:.6g}, {hi:.6g}] widens the URDF's limits [{j.lower:.6g}, "
+                    f"{j.upper:.6g}]: joint limits may only be narrowed",
+                    where,
+                )
+            joints[k] = dataclasses.replace(j, lower=lo, upper=hi)
+        new = copy.copy(self)
+        new.joints = tuple(joints)
+        new.lower = _readonly([j.lower for j in new.joints])
+        new.upper = _readonly([j.upper for j in new.joints])
+        new._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
+        return new
 
     def with_scene(self, content) -> RobotModel:
         """This robot as a MoveIt scene configures it; see :mod:`.scene_robot`.
