@@ -16,7 +16,8 @@ reads) as they are. docs/architecture.md shows the layers.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 from safeplan.io.task import Grasp, Task
@@ -42,12 +43,15 @@ class PreparedGrasp:
         margins: the :class:`~safeplan.margins.MarginModel`.
         inflated: the :class:`~safeplan.margins.InflatedGeometry` used.
         attached: the :class:`~safeplan.planning.AttachedObject` given to the checker.
+        times_s: wall time of each step (``bounds``: the pose polytope; ``inflation``:
+            margins and inflated geometry), seconds.
     """
 
     bounds: PoseBounds
     margins: MarginModel
     inflated: InflatedGeometry
     attached: AttachedObject
+    times_s: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -60,6 +64,10 @@ class TaskRun:
         grasp: the prepared grasp (None without one).
         checker: the :class:`~safeplan.planning.SafetyChecker` that certified it.
         inflation: the inflation mode used.
+        stage_times_s: wall time of each stage, seconds, in pipeline order: ``bounds``,
+            ``inflation`` (with a grasp), ``checker`` (set-up), ``solve``, ``simplify``,
+            ``certify`` and ``other`` (the rest of the planning call: OMPL set-up, checks
+            of start and goal, clearance of the path).
     """
 
     task: Task
@@ -67,6 +75,7 @@ class TaskRun:
     grasp: PreparedGrasp | None
     checker: SafetyChecker
     inflation: str
+    stage_times_s: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         """The ``safeplan plan --json`` document."""
@@ -85,6 +94,7 @@ class TaskRun:
             "state_checks": r.state_checks,
             "motion_checks": r.motion_checks,
             "inflation": self.inflation,
+            "stage_times_s": dict(self.stage_times_s),
             "guarantee": None,
             "object_pose_in_link": None,
         }
@@ -126,10 +136,13 @@ def prepare_grasp(
     """
     from safeplan.planning import AttachedObject
 
+    t0 = time.perf_counter()
     pb = compute_pose_bounds(
         grasp.scenario, length_scale=float(grasp.shape.radius_m), method=method
     )
-    model = MarginModel.build(pb.polytope, grasp.shape, pb.nominal.rotation)
+    polytope = pb.polytope  # built lazily: here, so that its time is the bounds'
+    t1 = time.perf_counter()
+    model = MarginModel.build(polytope, grasp.shape, pb.nominal.rotation)
     geo = inflate(model, inflation)
     attached = AttachedObject(
         grasp.link,
@@ -137,7 +150,8 @@ def prepare_grasp(
         list(geo.pieces),
         touching=grasp.touching,
     )
-    return PreparedGrasp(pb, model, geo, attached)
+    times = {"bounds": t1 - t0, "inflation": time.perf_counter() - t1}
+    return PreparedGrasp(pb, model, geo, attached, times)
 
 
 def run_task(
@@ -154,7 +168,10 @@ def run_task(
     mode = inflation or task.inflation
     method = method or task.method
     grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
+    times = dict(grasp.times_s) if grasp is not None else {}
+    t0 = time.perf_counter()
     checker = SafetyChecker(task.robot, task.scene, grasp.attached if grasp else None)
+    times["checker"] = time.perf_counter() - t0
     result = plan(
         checker,
         task.start,
@@ -165,4 +182,10 @@ def run_task(
         simplify=task.simplify,
         edge_checking=edge_checking,
     )
-    return TaskRun(task, result, grasp, checker, mode)
+    times["solve"] = result.planning_time_s
+    times["simplify"] = result.simplification_time_s
+    times["certify"] = result.certification_time_s
+    times["other"] = max(
+        result.total_time_s - times["solve"] - times["simplify"] - times["certify"], 0.0
+    )
+    return TaskRun(task, result, grasp, checker, mode, times)

@@ -26,7 +26,13 @@ def test_plan_json_document(capsys, tmp_path):
     assert doc["status"] == "exact" and doc["certified"] is True and doc["inflation"] == "swept"
     assert len(doc["path"][0]) == len(doc["joint_names"]) == 6
     assert set(doc["object_pose_in_link"]) >= {"position", "rotation"}
-    assert "certified: yes" in capsys.readouterr().out
+    out_text = capsys.readouterr().out
+    assert "certified: yes" in out_text
+    # where the wall time goes, stage by stage, in pipeline order
+    stages = ["load", "bounds", "inflation", "checker", "solve", "simplify", "certify", "other"]
+    assert list(doc["stage_times_s"]) == stages
+    assert all(t >= 0.0 for t in doc["stage_times_s"].values())
+    assert "stages [s]: load " in out_text and "certify" in out_text
 
 
 def test_plan_no_path_is_a_status_not_a_crash(capsys, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 
@@ -56,8 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_method_argument(parser)
 
 
-def format_run(run) -> str:
-    """A short human-readable report of a planned task."""
+def format_run(run, load_s: float | None = None) -> str:
+    """A short human-readable report of a planned task (``load_s``: reading the task)."""
     r = run.result
     lines = [
         f"planner: {r.planner} ({r.edge_checking} edges)   inflation: {run.inflation}",
@@ -83,6 +84,11 @@ def format_run(run) -> str:
             f"certification {r.certification_time_s:.3f} s   "
             f"checks: {r.state_checks} states, {r.motion_checks} edges"
         )
+    stages = dict(run.stage_times_s)
+    if load_s is not None:
+        stages = {"load": load_s, **stages}
+    if stages:
+        lines.append("stages [s]: " + ", ".join(f"{name} {t:.3f}" for name, t in stages.items()))
     return "\n".join(lines)
 
 
@@ -113,7 +119,9 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.json is not None and args.json != "-":
         check_writable(args.json)  # before planning, not after
+    t0 = time.perf_counter()
     task = load_task(args.task)  # validates the file's seed in the same range
+    load_s = time.perf_counter() - t0
     if args.planner is not None:
         task = replace(task, planner=args.planner)
     result = run_task(
@@ -124,10 +132,11 @@ def run(args: argparse.Namespace) -> int:
         method=method_of(args),
     )
     doc = result.as_dict()
+    doc["stage_times_s"] = {"load": load_s, **doc["stage_times_s"]}
     if args.json == "-":
         print_json(doc, indent=1)
     else:
-        print(format_run(result))
+        print(format_run(result, load_s))
         if args.json is not None:
             write_atomic(args.json, json_text(doc, indent=1) + "\n")
             print(f"wrote {args.json}")
