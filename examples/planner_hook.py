@@ -40,3 +40,26 @@ print(
     f"OMPL: {run.result.status.value}, {len(run.result.path)} waypoints, "
     f"certified: {run.result.certified}"
 )
+
+# your own OMPL SimpleSetup, with safeplan's checks installed (states and certified edges)
+from ompl import base as ob  # noqa: E402
+from ompl import geometric as og  # noqa: E402
+
+n = task.robot.dof
+space = ob.RealVectorStateSpace(n)
+bounds = ob.RealVectorBounds(n)
+for i in range(n):
+    bounds.setLow(i, float(task.robot.lower[i]))
+    bounds.setHigh(i, float(task.robot.upper[i]))
+space.setBounds(bounds)
+ss = og.SimpleSetup(space)
+checker.install(ss)  # is_valid + the certified motion validator; the checker keeps them alive
+start, goal = space.allocState(), space.allocState()
+for i in range(n):
+    start[i], goal[i] = float(task.start[i]), float(task.goal[i])
+ss.setStartAndGoalStates(start, goal)
+ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+if ss.solve(10.0):
+    states = ss.getSolutionPath().getStates()
+    own = np.array([s[0:n] for s in states])
+    print(f"own SimpleSetup: {len(own)} waypoints, certified: {checker.certify_path(own).valid}")

@@ -121,3 +121,53 @@ def test_path_clearance_input_errors(checker):
     empty = SafetyChecker(arm6(), (), None)
     pc = empty.path_clearance(np.zeros((2, 6)))
     assert pc.lower_m <= pc.upper_m
+
+
+def _user_setup(robot, dim=None):
+    """A SimpleSetup written the way an OMPL user writes one (not safeplan's adapter)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
+    n = robot.dof if dim is None else dim
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(robot.lower[i % robot.dof]))
+        bounds.setHigh(i, float(robot.upper[i % robot.dof]))
+    space.setBounds(bounds)
+    return space, og.SimpleSetup(space)
+
+
+def test_install_makes_a_users_simple_setup_plan_certified_paths(checker):
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    robot = checker.robot
+    space, ss = _user_setup(robot)
+    checker.install(ss)
+    start, goal = space.allocState(), space.allocState()
+    q0 = np.array([0.0, -0.3, 0.9, 0.0, 0.3, 0.0])
+    q1 = np.array([1.2, -0.2, 0.8, 0.1, 0.2, 0.4])
+    assert checker.is_valid(q0) and checker.is_valid(q1)
+    for i in range(robot.dof):
+        start[i], goal[i] = float(q0[i]), float(q1[i])
+    ss.setStartAndGoalStates(start, goal)
+    ss.setPlanner(og.RRTConnect(ss.getSpaceInformation()))
+    ou.RNG.setSeed(3)
+    assert ss.solve(5.0)
+    ss.simplifySolution(0.5)
+    path = np.array([s[0 : robot.dof] for s in ss.getSolutionPath().getStates()])
+    cert = checker.certify_path(path)
+    assert cert.valid, cert.message
+    # OMPL asked the certified validator, not its discrete one
+    mv = ss.getSpaceInformation().getMotionValidator()
+    assert type(mv).__name__ == "_MotionValidator"
+    assert checker.motion_checks > 0
+
+
+def test_install_refuses_other_spaces(checker):
+    _, ss = _user_setup(checker.robot, dim=checker.robot.dof + 1)
+    with pytest.raises(InvalidInputError, match="RealVectorStateSpace of the robot's 6 joints"):
+        checker.install(ss)
+    with pytest.raises(InvalidInputError, match="SimpleSetup"):
+        checker.install(object())

@@ -20,7 +20,7 @@ from ompl import util as ou
 
 from safeplan.errors import InvalidInputError
 
-__all__ = ["JointSpaceProblem", "SolveOutcome", "planner_names"]
+__all__ = ["JointSpaceProblem", "SolveOutcome", "install_checks", "planner_names"]
 
 DEFAULT_PLANNER = "RRTConnect"
 
@@ -177,6 +177,57 @@ class JointSpaceProblem:
         n = self._dof
         states = self._ss.getSolutionPath().getStates()
         return np.array([st[0:n] for st in states], dtype=float).reshape(-1, n)
+
+
+def install_checks(
+    setup,
+    is_valid: Callable[[np.ndarray], bool],
+    check_motion: Callable[[np.ndarray, np.ndarray], bool],
+    dof: int,
+) -> tuple:
+    """Install a state check and an edge check on a user's OMPL set-up.
+
+    Args:
+        setup: an ``og.SimpleSetup`` or an ``ob.SpaceInformation`` whose state space
+            is a ``RealVectorStateSpace`` of ``dof`` joints.
+        is_valid: state validity on (dof,) arrays.
+        check_motion: edge check on two (dof,) arrays.
+        dof: the robot's joint count.
+
+    Returns:
+        The installed callable and validator: OMPL keeps only weak references to
+        Python objects, so the caller must keep these alive as long as ``setup``.
+
+    Raises:
+        InvalidInputError: not a SimpleSetup / SpaceInformation, or a state space
+            that is not a ``dof``-dimensional real vector space.
+    """
+    if isinstance(setup, og.SimpleSetup):
+        si = setup.getSpaceInformation()
+    elif isinstance(setup, ob.SpaceInformation):
+        si = setup
+    else:
+        raise InvalidInputError(
+            f"expected an ompl.geometric.SimpleSetup or ompl.base.SpaceInformation, got "
+            f"{type(setup).__name__}",
+            "install(setup)",
+        )
+    space = si.getStateSpace()
+    dim = int(space.getDimension())
+    if not isinstance(space, ob.RealVectorStateSpace) or dim != dof:
+        raise InvalidInputError(
+            f"the state space must be a RealVectorStateSpace of the robot's {dof} joints "
+            f"(in its joint order), got {type(space).__name__} of dimension {dim}",
+            "install(setup)",
+        )
+
+    def state_valid(s) -> bool:
+        return bool(is_valid(np.array(s[0:dof])))
+
+    si.setStateValidityChecker(state_valid)
+    validator = _MotionValidator(si, check_motion, dof)
+    si.setMotionValidator(validator)
+    return state_valid, validator
 
 
 @contextlib.contextmanager

@@ -98,6 +98,7 @@ class SafetyChecker:
         self.robot = robot
         self.validity = ValidityChecker(robot, obstacles, attached)
         self.motion = MotionCertifier(self.validity, settings)
+        self._installed: list[tuple] = []  # what install() gave OMPL: kept alive here
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -140,6 +141,26 @@ class SafetyChecker:
         if self.robot.limit_violation(q1) or self.robot.limit_violation(q2):
             return False
         return self.motion.check_motion(q1, q2)
+
+    def install(self, setup) -> None:
+        """Make a user's own OMPL set-up plan with this checker (states and certified edges).
+
+        ``setup`` is an ``ompl.geometric.SimpleSetup`` (or its ``SpaceInformation``)
+        over an ``ompl.base.RealVectorStateSpace`` of the robot's joints, in
+        :attr:`joint_names` order. Its state validity checker becomes
+        :meth:`is_valid` and its motion validator the certified edge check
+        (:meth:`check_motion`), which every OMPL planner and the path simplifier then
+        use. The checker keeps the installed objects alive; keep the checker as long
+        as the set-up. A path OMPL returns can be re-checked with :meth:`certify_path`.
+
+        Raises:
+            InvalidInputError: not a SimpleSetup / SpaceInformation, or another state
+                space (a compound space, another dimension).
+        """
+        from safeplan.adapters.ompl_ import install_checks
+
+        refs = install_checks(setup, self.is_valid, self.check_motion, self.robot.dof)
+        self._installed.append(refs)
 
     def is_valid_trusted(self, q: np.ndarray) -> bool:
         """:meth:`is_valid` without input checks: (dof,) float array inside the limits."""
