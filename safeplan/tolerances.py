@@ -36,6 +36,8 @@ class Tolerances:
         enclosure_strict: how far strictly inside its trust region the polytope must lie.
         enclosure_shrink: margin kept when the trust region is shrunk onto the polytope.
         enclosure_converged: relative shrink below which the search stops.
+        enclosure_first_accept: the same for the first trust region, which is built a
+            few per cent above the first-order polytope's extents.
         enclosure_fit: margin added to the polytope's extents when the trust region grows.
         enclosure_clip: how far past the trust region (in its half-widths) the
             polytope's extents are measured.
@@ -166,6 +168,7 @@ class Tolerances:
     enclosure_strict: float = 1e-6
     enclosure_shrink: float = 1e-3
     enclosure_converged: float = 2.5e-2
+    enclosure_first_accept: float = 6e-2
     enclosure_fit: float = 0.05
     enclosure_clip: float = 4.0
     enclosure_prune: float = 1e-9

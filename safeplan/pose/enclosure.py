@@ -236,6 +236,9 @@ class _Try:
 
 #: wall pairs up to which the slab basis measures the polytope's extent along each
 _SLAB_EXACT_ROWS = 100
+#: first trust region: the first-order polytope's extents times this (a few per cent
+#: above them: at millimetre errors the widening is about 1 %)
+_FIRST_BOX = 1.06
 #: rows of the first subset per direction (the first walls its ray meets)
 _ROWGEN_SEED = 6
 #: violated rows added to the subset per unverified direction and round
@@ -678,7 +681,7 @@ def _initial_box(
             reach = None
     if reach is not None and np.all(np.isfinite(reach)):
         reach = reach + TOL.enclosure_floor * (1.0 + np.max(reach))
-        return T0 * (1.25 * reach)[None, :], T0 * reach[None, :]
+        return T0 * (_FIRST_BOX * reach)[None, :], T0 * reach[None, :]
     lin: list[float] = []
     ang: list[float] = []
     for b in batches:
@@ -912,7 +915,7 @@ def _search(
     # Fixed-point search: B <- (1 + fit) bbox(P(B)). Larger boxes only loosen the
     # walls, so from a box hugging the first-order polytope the sequence climbs to
     # the smallest box that holds its own widened polytope, then shrinks onto it.
-    for _ in range(TOL.enclosure_iters):
+    for it in range(TOL.enclosure_iters):
         box = _slice_box(T, F, space)
         if box.rot_max > TOL.enclosure_max_rotation:
             break
@@ -940,7 +943,10 @@ def _search(
         inside = bool(np.all(reach <= 1.0 - TOL.enclosure_strict))
         if inside:
             best = last
-            if np.all(reach >= 1.0 - TOL.enclosure_converged):
+            # the first box hugs the first-order polytope (_FIRST_BOX): when it already
+            # holds its own widened polytope, shrinking onto it would gain little
+            near = TOL.enclosure_first_accept if it == 0 else TOL.enclosure_converged
+            if np.all(reach >= 1.0 - near):
                 break
         elif best is not None:
             break  # the last shrink went too far: keep the box before it
