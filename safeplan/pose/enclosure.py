@@ -946,7 +946,8 @@ def _search(
             # the first box hugs the first-order polytope (_FIRST_BOX): when it already
             # holds its own widened polytope, shrinking onto it would gain little
             near = TOL.enclosure_first_accept if it == 0 else TOL.enclosure_converged
-            if np.all(reach >= 1.0 - near):
+            flat = reach <= TOL.enclosure_floor  # axes in the free directions
+            if np.all((reach >= 1.0 - near) | flat):
                 break
         elif best is not None:
             break  # the last shrink went too far: keep the box before it
@@ -955,6 +956,9 @@ def _search(
         if not inside:
             # past the clip the reach is unknown: grow those axes by the clip
             scale = np.where(reach >= TOL.enclosure_clip, TOL.enclosure_clip, scale)
+        # an axis the slice leaves no extent along (it lies in the free directions) keeps
+        # its length: scaled to nothing it would make the box singular for the LPs
+        scale = np.where(reach > TOL.enclosure_floor, scale, 1.0)
         T = T * scale[None, :]
     return best, last, unknown
 
