@@ -375,3 +375,10 @@ def test_a_free_spin_of_a_shape_that_it_moves_stays_unbounded(tmp_path, capsys):
     path.write_text(json.dumps(doc))
     assert main(["margin", str(path)]) == 3
     assert "unbounded" in capsys.readouterr().err
+
+
+def test_bounds_says_when_the_free_directions_only_turn_the_object(capsys):
+    from safeplan.cli import main
+
+    assert main(["bounds", CAN]) == 3  # the pose is unbounded, and bounds says so
+    assert "only turn the cylinder onto itself" in capsys.readouterr().out

@@ -44,6 +44,11 @@ def run(args: argparse.Namespace) -> int:
     if not P.bounded:
         # the extents are printed (with the free directions); the exit code says it too
         k = P.free_directions.shape[0]
+        if not args.json and _only_turns_the_object(pb, scen):
+            print(
+                f"note: the free direction(s) only turn the {scen.object_shape.kind} onto "
+                "itself: its margins, check, plan and inflate are bounded"
+            )
         print(
             f"error: unbounded: the data leave {k} pose direction(s) free (listed above)",
             file=sys.stderr,
@@ -51,6 +56,17 @@ def run(args: argparse.Namespace) -> int:
         return EXIT_INCONSISTENT
     _warn_half_turn(pb)
     return 0
+
+
+def _only_turns_the_object(pb, scen) -> bool:
+    """Whether every free direction only turns the scenario's object onto itself."""
+    from safeplan.margins.directional import pin_symmetries
+
+    shape = getattr(scen, "object_shape", None)
+    P = pb.polytope
+    if shape is None or P.chart != "local":
+        return False
+    return bool(pin_symmetries(P, shape, pb.nominal.rotation).bounded)
 
 
 def _warn_half_turn(pb) -> None:

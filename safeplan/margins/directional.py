@@ -56,6 +56,8 @@ __all__ = [
     "fibonacci_directions",
     "margin",
     "padding",
+    "pin_symmetries",
+    "symmetry_directions",
     "unit_directions",
 ]
 
@@ -118,7 +120,7 @@ def describe_pose_direction(v: ArrayLike) -> str:
     return " with ".join(parts) if parts else str(np.round(v, 3).tolist())
 
 
-def _symmetry_directions(shape: Shape, R_nominal: np.ndarray) -> np.ndarray:
+def symmetry_directions(shape: Shape, R_nominal: np.ndarray) -> np.ndarray:
     """(s, 6) local-chart directions whose motions map ``shape`` onto itself.
 
     A sphere is unchanged by every rotation about its centre (its frame's origin); a
@@ -135,7 +137,7 @@ def _symmetry_directions(shape: Shape, R_nominal: np.ndarray) -> np.ndarray:
     return np.zeros((0, 6))
 
 
-def _pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray) -> PosePolytope:
+def pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray) -> PosePolytope:
     """The polytope with its free directions pinned, when they only turn ``shape`` onto itself.
 
     A cylinder sensed on its side and ends leaves its spin free: every pose on that
@@ -151,7 +153,7 @@ def _pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray)
     F = polytope.free_directions
     if polytope.n != 6 or not F.shape[0]:
         return polytope
-    S = _symmetry_directions(shape, R_nominal)
+    S = symmetry_directions(shape, R_nominal)
     if S.shape[0] < F.shape[0]:
         return polytope
     Q, _ = np.linalg.qr(S.T)  # orthonormal basis of the symmetries
@@ -349,7 +351,7 @@ class MarginModel:
         n_free = 0
         if not polytope.bounded:
             n_free = int(polytope.free_directions.shape[0])
-            polytope = _pin_symmetries(polytope, shape, R)
+            polytope = pin_symmetries(polytope, shape, R)
             n_free = n_free if polytope.bounded else 0
         if polytope.guarantee == "rigorous" and not polytope.bounded:
             # the guarantee covers the slice orthogonal to the free directions; along
