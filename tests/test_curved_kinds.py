@@ -125,7 +125,7 @@ def test_free_directions_of_curved_surfaces_are_exact():
     F = pb.nominal_result.free_directions
     axis = pb.nominal.rotation[:, 2]
     assert F.shape[0] == 2
-    spin = np.concatenate([np.cross(axis, pb.nominal.position - pb.nominal.position), axis])
+    spin = np.concatenate([np.zeros(3), axis])  # about the axis, which holds the origin
     slide = np.concatenate([axis, np.zeros(3)])
     for d in (spin, slide):  # both lie in the span of the free directions
         assert np.linalg.norm(d - F.T @ (F @ d)) < 1e-6
@@ -178,12 +178,17 @@ def test_surrogate_intervals_hold_for_exactly_consistent_poses(obj, kinds):
     S = sample_consistent_poses(pb, 30, rng, grow=1.3)
     assert S
     nom = pb.nominal
+    # the intervals of the nominal's surrogates over the smallest axis box that holds
+    # every sample: the lower offset bound depends on the box, so it is tested too
+    X = pb.chart("local").coords(
+        np.array([q.rotation for q in S]), np.array([q.position for q in S])
+    )
+    box = Box(np.diag(np.max(np.abs(X), axis=0) * (1.0 + 1e-9) + 1e-15), "se3")
+    tested = 0
     for p in S:
         for batch in pb.batches:
             if batch.model.name in ("face", "face_point"):
                 continue  # the flat kinds are tested in test_enclosure
-            # the intervals of the nominal's surrogates over a box that holds every sample
-            box = Box(np.eye(6) * 0.5, "se3")
             _, lo, hi = batch.model.enclosure(
                 batch.data, batch.eps, nom.rotation, nom.position, box
             )
@@ -199,6 +204,8 @@ def test_surrogate_intervals_hold_for_exactly_consistent_poses(obj, kinds):
             hi_r = hi[:, design.var]
             lo_r = np.where(design.ball, -hi_r, lo[:, design.var])
             assert np.all(vals >= lo_r - 1e-15) and np.all(vals <= hi_r + 1e-15)
+            tested += int(np.all(lo_r[:, design.var == 0] > 0.0))  # a real lower bound
+    assert tested  # not only the vacuous -(r + eps)
 
 
 def _outside(P, X):

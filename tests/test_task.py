@@ -165,3 +165,13 @@ def test_bad_joint_limits_name_the_field(demo_dir, limits, match):
     doc["joint_limits"] = limits
     with pytest.raises(SafeplanError, match=match):
         load_task(_write(demo_dir, doc))
+
+
+def test_with_joint_limits_checks_its_input_from_the_api(demo_dir):
+    robot = load_task(demo_dir / "task.yaml").robot
+    name = robot.joint_names[0]
+    with pytest.raises(InvalidInputError, match=rf'joint_limits.{name}".*\[lower, upper\]'):
+        robot.with_joint_limits({name: [0.0, 0.5, 1.0]})
+    with pytest.raises(InvalidInputError, match="must be finite"):
+        robot.with_joint_limits({name: [float("nan"), 0.5]})
+    assert robot.with_joint_limits({}) is robot

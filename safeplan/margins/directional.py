@@ -148,8 +148,6 @@ def pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray) 
     polytope unchanged when some free direction is not such a motion (it stays
     unbounded, and the caller says so).
     """
-    from safeplan.pose.polytope import PosePolytope
-
     F = polytope.free_directions
     if polytope.n != 6 or not F.shape[0]:
         return polytope
@@ -160,23 +158,7 @@ def pin_symmetries(polytope: PosePolytope, shape: Shape, R_nominal: np.ndarray) 
     off = F - (F @ Q) @ Q.T
     if float(np.max(np.linalg.norm(off, axis=1))) > TOL.symmetry_free:
         return polytope
-    x0 = polytope.x_nominal
-    h = TOL.symmetry_pin
-    return PosePolytope(
-        np.vstack([polytope.A, F, -F]),
-        np.concatenate([polytope.b, F @ x0 + h, h - F @ x0]),
-        x0,
-        polytope.chart,
-        (),
-        polytope.axis_names,
-        guarantee=polytope.guarantee,
-        trust_region=polytope.trust_region,
-        widening=(
-            None
-            if polytope.widening is None
-            else np.concatenate([polytope.widening, np.zeros(2 * F.shape[0])])
-        ),
-    )
+    return polytope.with_free_slab(TOL.symmetry_pin)
 
 
 def _unbounded(what: str, polytope: PosePolytope) -> UnboundedError:

@@ -19,6 +19,7 @@ from numpy.typing import ArrayLike
 
 from safeplan.adapters.pinocchio_ import FrameInfo, JointInfo, Kinematics, load_urdf
 from safeplan.errors import InvalidInputError
+from safeplan.io.values import read_vector
 from safeplan.planning.bodies import Piece, shape_pieces
 from safeplan.planning.robots import builtin_robot_files
 
@@ -213,7 +214,7 @@ class RobotModel:
                 raise InvalidInputError(
                     f"unknown joint (the robot's: {', '.join(self.joint_names)})", where
                 )
-            lo, hi = (float(v) for v in value)
+            lo, hi = (float(v) for v in read_vector(value, 2, where, what="[lower, upper]"))
             if not lo < hi:
                 raise InvalidInputError(f"lower {lo:.6g} must be below upper {hi:.6g}", where)
             k = self.joint_names.index(name)

@@ -833,6 +833,16 @@ def _first_order_reach(
     if not (np.isfinite(scale) and scale > 0.0):
         return None
     values, X = _axis_maxima(rows[0], rows[1] / scale, _ROWGEN_FREE_BOUND, 0, hints)
+    if within is not None and hints is not None:
+        # the active sets number the kept rows, then the box's: back to P1's rows (the
+        # box's walls, not P1's, are dropped from them)
+        keep = np.nonzero(into)[0]
+        hints[:] = [
+            None
+            if h is None
+            else np.concatenate([keep[h[(h >= 0) & (h < keep.shape[0])]], h[h < 0]])
+            for h in hints
+        ]
     if np.any(np.isnan(values)) or np.max(np.abs(X)) >= 0.5 * _ROWGEN_FREE_BOUND:
         return None
     if not P1.contains(x0, tol=0.0):

@@ -163,6 +163,31 @@ class PosePolytope:
         x0 = np.zeros(n) if x_nominal is None else np.asarray(x_nominal, float)
         return cls(A, b, x0, chart)
 
+    def with_free_slab(self, half_width: float) -> PosePolytope:
+        """This polytope cut to ``|F (x - x_nom)| <= half_width`` along its free directions.
+
+        Rows ``F`` and ``-F`` are appended (F: :attr:`free_directions`); the trust
+        region is kept and the widening extended by zeros. Unchanged when bounded.
+        """
+        F = self.free_directions
+        if not F.shape[0]:
+            return self
+        x0 = self.x_nominal
+        widening = self.widening
+        if widening is not None:
+            widening = np.concatenate([widening, np.zeros(2 * F.shape[0])])
+        return PosePolytope(
+            np.vstack([self.A, F, -F]),
+            np.concatenate([self.b, F @ x0 + half_width, half_width - F @ x0]),
+            x0,
+            self.chart,
+            (),
+            self.axis_names,
+            guarantee=self.guarantee,
+            trust_region=self.trust_region,
+            widening=widening,
+        )
+
     # ------------------------------------------------------------------ structure
     @property
     def n(self) -> int:

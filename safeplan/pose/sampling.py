@@ -77,12 +77,7 @@ def sample_consistent_poses(
     """
     P = bounds.polytope
     if not P.bounded:  # free directions: candidates within a slab along them
-        F = P.free_directions
-        h = TOL.sampling_scale_rad
-        x0 = P.x_nominal
-        P = PosePolytope(
-            np.vstack([P.A, F, -F]), np.concatenate([P.b, F @ x0 + h, h - F @ x0]), x0, P.chart
-        )
+        P = P.with_free_slab(TOL.sampling_scale_rad)
     c, _ = P.chebyshev
     big = PosePolytope(P.A, P.A @ c + grow * (P.b - P.A @ c), P.x_nominal, P.chart)
     chart = bounds.chart("se2" if bounds.space == "se2" else "local")

@@ -192,14 +192,9 @@ def _sensed_features(rng, kinds, pick, pose: Pose, ep: float, et: float, fill: f
         if kind not in _SLOT:
             raise ValueError(f"unknown feature kind {kind!r}; accepted: {FEATURE_KINDS}")
         slot = _SLOT[kind]
-        for _ in range(50):
-            spec = _spec(rng, kind, pick(slot, used[slot]), R, t, ep, et, fill)
-            f = Feature.from_dict(spec)
-            r = f.bound_ratios(f.model_kind.residual(group_features([f])[0].data, R, t)[0])
-            if np.all(r <= 1.0):
-                break
+        element = lambda k=kind, s=slot: _spec(rng, k, pick(s, used[s]), R, t, ep, et, fill)  # noqa: E731
+        out.append(_checked(element, pose))
         used[slot] += 1
-        out.append(spec)
     return out
 
 
@@ -352,17 +347,16 @@ def _curved_spec(rng, kind, model, q, normal, pose: Pose, ep, et, fill) -> dict:
     return spec
 
 
-def _checked(rng, make, pose: Pose) -> dict:
-    """``make()`` redrawn (up to 50 times) until the true pose meets the datum exactly."""
-    spec = make()
+def _checked(make, pose: Pose) -> dict:
+    """``make()`` drawn (up to 50 times) until the true pose meets the datum exactly."""
     for _ in range(50):
+        spec = make()
         f = Feature.from_dict(spec)
         r = f.bound_ratios(
             f.model_kind.residual(group_features([f])[0].data, pose.rotation, pose.position)[0]
         )
         if np.all(r <= 1.0):
             break
-        spec = make()
     return spec
 
 
@@ -418,7 +412,7 @@ def cylinder_features(
             )
         sign = 1.0 if caps % 2 == 0 else -1.0
         caps += kind in ("cap", "cap_point")
-        out.append(_checked(rng, lambda kind=kind, sign=sign: make(kind, sign), pose))
+        out.append(_checked(lambda kind=kind, sign=sign: make(kind, sign), pose))
     return out
 
 
@@ -454,5 +448,5 @@ def sphere_features(
                 tilt_error_rad if normal else None, fill,
             )  # fmt: skip
 
-        out.append(_checked(rng, make, pose))
+        out.append(_checked(make, pose))
     return out

@@ -230,19 +230,6 @@ class Vector:
         )
         return Scalar(c, g, M, box)
 
-    def norm_sq(self) -> Scalar:
-        """Squared norms ``|v|^2``: tighter than :meth:`dot` with itself.
-
-        ``|c + G xi + e|^2 = |c|^2 + 2 c . G xi + |G xi|^2 + 2 (c + G xi) . e + |e|^2``,
-        and ``max |G xi|^2`` over the box is exact (:meth:`Box.sup_norm`), where the
-        generic product bounds the quadratic form entry by entry.
-        """
-        c = np.sum(self.c * self.c, -1)
-        g = 2.0 * np.einsum("kdn,kd->kn", self.G, self.c)
-        lin = self.sup_linear_norm()
-        M = lin * lin + 2.0 * self.sup_affine_norm() * self.M + self.M * self.M
-        return Scalar(c, g, M, self.box)
-
     def times(self, s: Scalar) -> Vector:
         """The vectors times scalar models ``s``."""
         box = self.box
