@@ -97,6 +97,15 @@ class TaskRun:
             "stage_times_s": dict(self.stage_times_s),
             "guarantee": None,
             "object_pose_in_link": None,
+            "sensed_obstacles": [
+                {
+                    "name": s.name,
+                    "guarantee": s.margins.polytope.guarantee,
+                    "nominal_position": s.bounds.nominal.position.tolist(),
+                    "nominal_rotation": s.bounds.nominal.rotation.tolist(),
+                }
+                for s in (self.task.scene.sensed if self.task.scene is not None else ())
+            ],
         }
         if self.grasp is not None:
             assert self.task.grasp is not None  # a prepared grasp comes from the task's
@@ -170,7 +179,9 @@ def run_task(
     grasp = prepare_grasp(task.grasp, mode, method) if task.grasp is not None else None
     times = dict(grasp.times_s) if grasp is not None else {}
     t0 = time.perf_counter()
-    checker = SafetyChecker(task.robot, task.scene, grasp.attached if grasp else None)
+    # obstacles located by sensing take the same inflation mode as the held object
+    scene = task.scene.with_inflation(mode) if task.scene is not None else None
+    checker = SafetyChecker(task.robot, scene, grasp.attached if grasp else None)
     times["checker"] = time.perf_counter() - t0
     result = plan(
         checker,

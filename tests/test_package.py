@@ -68,7 +68,7 @@ MAY_IMPORT = {
     "geometry": {"adapters"},
     "pose": {"adapters", "geometry"},
     "margins": {"adapters", "geometry", "pose"},
-    "collision": {"adapters", "geometry", "pose", "margins", "io.moveit"},
+    "collision": {"adapters", "geometry", "pose", "margins", "io.moveit", "io.scenario"},
     "planning": {"adapters", "geometry"},
 }
 _LEAVES = {"errors", "tolerances", "_lazy", "io.files", "io.values", "io.yaml_"}

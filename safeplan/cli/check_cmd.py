@@ -27,6 +27,8 @@ from safeplan.cli.output import (
     guarantee_line,
     method_of,
     print_json,
+    sensed_json,
+    sensed_lines,
     symmetry_line,
     table_cell,
 )
@@ -78,15 +80,24 @@ def _mm(v) -> str:
 
 
 def print_obstacle_table(report) -> None:
-    """The per-obstacle table of a :class:`~safeplan.collision.ClearanceReport`."""
+    """The per-obstacle table of a :class:`~safeplan.collision.ClearanceReport`.
+
+    With obstacles located by sensing, two more columns: the obstacle's own margin
+    along the separating direction and whose uncertainty weighs more there.
+    """
+    sensed = any(o.obstacle_margin_m is not None for o in report.obstacles)
+    extra = f"{'obst. mm':>10}  {'larger margin'}" if sensed else ""
     print(
         f"{'obstacle':<20}{'status':<11}{'test':<13}{'dist mm':>10}{'gap mm':>10}"
-        f"{'margin mm':>10}{'slack mm':>10}"
+        f"{'margin mm':>10}{'slack mm':>10}{extra}"
     )
     for o in report.obstacles:
+        more = ""
+        if sensed:
+            more = f"{_mm(o.obstacle_margin_m)}  {o.uncertainty or '-'}"
         print(
             f"{o.name[:19]:<20}{o.status:<11}{o.decided_by:<13}{_mm(o.distance_m)}"
-            f"{_mm(o.gap_m)}{_mm(o.margin_m)}{_mm(o.slack_m)}"
+            f"{_mm(o.gap_m)}{_mm(o.margin_m)}{_mm(o.slack_m)}{more}"
         )
 
 
@@ -155,11 +166,14 @@ def run(args: argparse.Namespace) -> int:
     report = check_clearance(model, T_scene_data @ bounds.nominal.homogeneous(), scene)
     if args.json:
         doc = {**report.as_dict(), **guarantee_json(model.polytope), "frames": frames}
+        doc["sensed_obstacles"] = sensed_json(scene)
         print_json(doc)
     else:
         print(f"scene: {args.scene} ({len(scene.obstacles)} obstacles, frame {scene.frame})")
         print(f"frames: {frames['note']}")
         print(guarantee_line(model.polytope))
+        for line in sensed_lines(scene):
+            print(line)
         if symmetry_line(model):
             print(symmetry_line(model))
         print_obstacle_table(report)

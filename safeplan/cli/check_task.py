@@ -18,7 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safeplan.cli.output import guarantee_json, guarantee_line, method_of, print_json
+from safeplan.cli.output import (
+    guarantee_json,
+    guarantee_line,
+    method_of,
+    print_json,
+    sensed_json,
+    sensed_lines,
+)
 from safeplan.errors import InvalidInputError
 
 __all__ = ["RobotCheck", "parse_configuration", "robot_check", "run_at"]
@@ -169,7 +176,12 @@ def run_at(args: argparse.Namespace) -> int:
     grasp = None
     if task.grasp is not None:
         grasp = prepare_grasp(task.grasp, task.inflation, method)
-    checker = SafetyChecker(task.robot, scene, grasp.attached if grasp is not None else None)
+    # robot links against sensed obstacles inflated as the planner inflates them
+    checker = SafetyChecker(
+        task.robot,
+        scene.with_inflation(task.inflation),
+        grasp.attached if grasp is not None else None,
+    )
     rc = robot_check(checker, q)
     report = None
     if grasp is not None:
@@ -192,6 +204,7 @@ def run_at(args: argparse.Namespace) -> int:
             "robot": _robot_json(rc),
             "frames": frames,
             "inflation": task.inflation,
+            "sensed_obstacles": sensed_json(scene),
         }
         if report is not None:
             assert grasp is not None  # a report exists only with a grasp
@@ -208,6 +221,8 @@ def run_at(args: argparse.Namespace) -> int:
     print(f"at: {label}: " + " ".join(f"{v:.6g}" for v in q))
     print(f"scene: {len(scene.obstacles)} obstacles, frame {scene.frame}")
     print(f"frames: {frames['note']}")
+    for line in sensed_lines(scene):
+        print(line)
     for line in _robot_lines(rc):
         print(f"robot: {line}")
     if report is not None:

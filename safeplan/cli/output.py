@@ -362,6 +362,58 @@ def guarantee_line(P) -> str:
     )
 
 
+def sensed_lines(scene, mode: str | None = None) -> list[str]:
+    """One line per obstacle of ``scene`` located by sensing (its bounds and geometry).
+
+    Args:
+        scene: the scene.
+        mode: the inflation mode a planner uses for it, or None for a clearance check
+            (margins, then the swept hull).
+    """
+    out = []
+    for s in scene.sensed:
+        P = s.margins.polytope
+        t = s.T_nominal[:3, 3] * 1e3
+        kind = "guaranteed" if P.guarantee == "rigorous" else "first-order (not guaranteed)"
+        hull = (
+            f"swept hull of {len(s.swept.pieces)} piece(s), "
+            f"{sum(len(p) for p in s.swept.pieces)} vertices"
+        )
+        use = {
+            None: f"its margins, then its {hull}",
+            "swept": f"planned around its {hull}",
+            "padding": "planned around its shape grown by "
+            f"{1e3 * s.margins.padding.padding_m:.2f} mm",
+            "none": "planned around its nominal pose (its uncertainty ignored)",
+        }[mode]
+        out.append(
+            f'sensed obstacle "{s.name}": {len(s.bounds.features)} features from {s.sensing}, '
+            f"{kind} pose bounds, nominal at ({t[0]:.1f}, {t[1]:.1f}, {t[2]:.1f}) mm; {use}"
+        )
+    return out
+
+
+def sensed_json(scene) -> list[dict]:
+    """The sensed obstacles of ``scene`` for a JSON document."""
+    out = []
+    for s in scene.sensed:
+        nom = s.bounds.nominal
+        out.append(
+            {
+                "name": s.name,
+                "sensing": s.sensing,
+                "features": len(s.bounds.features),
+                "guarantee": s.margins.polytope.guarantee,
+                "nominal_position": nom.position.tolist(),
+                "nominal_rotation": nom.rotation.tolist(),
+                "padding_m": float(s.margins.padding.padding_m),
+                "swept_pieces": len(s.swept.pieces),
+                "swept_vertices": sum(len(p) for p in s.swept.pieces),
+            }
+        )
+    return out
+
+
 def table_cell(value: float, width: int = 12, decimals: int = 4) -> str:
     """A right-aligned number of ``width`` characters (at least one space before it).
 

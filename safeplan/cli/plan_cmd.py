@@ -14,6 +14,7 @@ from safeplan.cli.output import (
     json_text,
     method_of,
     print_json,
+    sensed_lines,
     write_atomic,
 )
 from safeplan.errors import InvalidInputError
@@ -73,6 +74,8 @@ def format_run(run, load_s: float | None = None) -> str:
             f"{np.array2string(nom.position * 1000, precision=2, suppress_small=True)}   "
             f"scalar padding equivalent: {pad.padding_m * 1000:.2f} mm"
         )
+    if run.task.scene is not None:
+        lines.extend(sensed_lines(run.task.scene, run.inflation))
     if r.solved:
         lines.append(
             f"path: {len(r.path)} waypoints   certified: {'yes' if r.certified else 'NO'}   "

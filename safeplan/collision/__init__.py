@@ -2,7 +2,9 @@
 
 :mod:`safeplan.collision.scene` holds the :class:`Scene` values and reads safeplan scene
 files (:func:`load_scene` hands MoveIt PlanningScenes to :mod:`safeplan.io.moveit`);
-:mod:`safeplan.collision.clearance` runs the grasped-part clearance check.
+:mod:`safeplan.collision.clearance` runs the grasped-part clearance check;
+:mod:`safeplan.collision.sensed` holds obstacles located by sensing (their pose bounds,
+margins and swept hulls).
 Theory: docs/margins.md.
 """
 
@@ -24,6 +26,7 @@ from safeplan.collision.scene import (
     pose_matrix,
     scene_from_dict,
 )
+from safeplan.collision.sensed import SensedObstacle, sense_obstacle
 
 __all__ = [
     "STATUSES",
@@ -34,8 +37,10 @@ __all__ = [
     "ObstacleClearance",
     "RobotContent",
     "Scene",
+    "SensedObstacle",
     "check_clearance",
     "load_scene",
     "pose_matrix",
     "scene_from_dict",
+    "sense_obstacle",
 ]

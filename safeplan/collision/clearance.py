@@ -23,6 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.collision.scene import Scene
+from safeplan.collision.sensed import SensedObstacle
 from safeplan.errors import InvalidInputError
 from safeplan.geometry.shapes import Shape
 from safeplan.io.values import read_transform
@@ -54,7 +55,14 @@ class ObstacleClearance:
         margin_m: the object's margin along ``normal``.
         slack_m: ``gap_m - margin_m`` (positive: the directional test passes).
         swept_distance_m: signed distance of the swept hull, capped the same way (None
-            if not checked).
+            if not checked); for a sensed obstacle, between both swept hulls.
+        obstacle_margin_m: for an obstacle located by sensing, its own margin along
+            ``-normal`` (how much nearer it may come than at its nominal pose); the
+            directional test then needs ``gap_m > margin_m + obstacle_margin_m``.
+            None for a fixed obstacle.
+        uncertainty: whose pose uncertainty weighs more along ``normal``:
+            ``"object"`` (always so for a fixed obstacle) or ``"obstacle"`` (its margin
+            is the larger); None when the nominal object already collides.
     """
 
     name: str
@@ -68,6 +76,8 @@ class ObstacleClearance:
     margin_m: float | None = None
     slack_m: float | None = None
     swept_distance_m: float | None = None
+    obstacle_margin_m: float | None = None
+    uncertainty: str | None = None
 
     def as_dict(self) -> dict:
         """JSON-ready dict (arrays as lists, missing values as None)."""
@@ -90,6 +100,8 @@ class ObstacleClearance:
             "margin_m": num(self.margin_m),
             "slack_m": num(self.slack_m),
             "swept_distance_m": num(self.swept_distance_m),
+            "obstacle_margin_m": num(self.obstacle_margin_m),
+            "uncertainty": self.uncertainty,
         }
 
 
@@ -253,6 +265,12 @@ def check_clearance(
             )
     results = []
     for obstacle in scene.obstacles:
+        sensed = scene.sensed_obstacle(obstacle.name)
+        if sensed is not None:
+            results.append(
+                _sensed_clearance(sensed, model, T_obj, hull_geom, nominal_pieces, get_swept)
+            )
+            continue
         parts = [(s, T, fcl_.shape_object(s, T)) for s, T in obstacle.convex_parts()]
         best: ObstacleClearance | None = None
         failed = []
@@ -292,6 +310,7 @@ def check_clearance(
                     gap,
                     gap - slack,
                     slack,
+                    uncertainty="object",
                 )
             if best is None or _worse(entry, best):
                 best = entry
@@ -326,6 +345,97 @@ def check_clearance(
         )
     safe = all(r.status == "safe" for r in results)
     return ClearanceReport(safe, tuple(results), T_obj)
+
+
+def _sensed_clearance(
+    sensed: SensedObstacle,
+    model: MarginModel,
+    T_obj: np.ndarray,
+    hull_geom: Any,
+    nominal_pieces: tuple[Shape, ...],
+    get_swept,
+) -> ObstacleClearance:
+    """Clearance of the uncertain object from an obstacle whose pose is uncertain too.
+
+    Directional test: along a unit ``n`` from object to obstacle, every pose of the
+    object stays in ``n . p <= h_K(n) + m_K(n)`` and every pose of the obstacle in
+    ``n . p >= -h_O(-n) - m_O(-n)``; so ``gap(n) > m_K(n) + m_O(-n)`` proves that no
+    pair of consistent poses touches (``h`` are the hulls' supports at the nominal
+    poses, ``m`` the two margins). Where it fails, the two swept hulls are separated
+    piece by piece from their exact support functions.
+    """
+    from safeplan.adapters import fcl_
+
+    shape = model.shape
+    o_shape = sensed.shape
+    o_model = sensed.margins
+    T_o = sensed.T_nominal
+    R_ref_world = model.R_nominal @ T_obj[:3, :3].T
+    R_ref_world_o = o_model.R_nominal @ T_o[:3, :3].T
+
+    def gap(N: np.ndarray) -> np.ndarray:
+        return -_support_world(o_shape, T_o, -N) - _support_world(shape, T_obj, N)
+
+    def slack(N: np.ndarray) -> np.ndarray:
+        m_obj = model.margin(N @ R_ref_world.T).margin_m
+        m_obs = o_model.margin(-N @ R_ref_world_o.T).margin_m
+        return gap(N) - m_obj - m_obs
+
+    o_geom = fcl_.shape_object(o_shape, T_o)
+    res, n_fcl = _separation(fcl_, hull_geom, o_geom)
+    cands = _candidates(n_fcl, T_obj, T_o)
+    n, best_slack = _best_direction(slack, cands)
+    _, widest = _best_direction(gap, cands)
+    dist = min(float(res.distance_m), widest)
+    g = float(gap(n[None])[0])
+    if widest <= 0.0:
+        obj_pieces = (shape,) if shape.is_convex else nominal_pieces
+        if any(
+            fcl_.collide(fcl_.shape_object(p, T_obj), fcl_.shape_object(s, T))
+            for p in obj_pieces
+            for s, T in sensed.nominal.convex_parts()
+        ):
+            return ObstacleClearance(sensed.name, "colliding", "nominal", dist)
+    m_obj = float(model.margin((n @ R_ref_world.T)[None]).margin_m[0])
+    m_obs = float(o_model.margin((-n @ R_ref_world_o.T)[None]).margin_m[0])
+    entry = ObstacleClearance(
+        sensed.name,
+        "safe" if best_slack > 0.0 else "unsafe",
+        "directional",
+        dist,
+        res.point_a,
+        res.point_b,
+        n,
+        g,
+        m_obj,
+        best_slack,
+        obstacle_margin_m=m_obs,
+        uncertainty="obstacle" if m_obs > m_obj else "object",
+    )
+    if best_slack > 0.0:
+        return entry
+    sw = get_swept()
+    o_sw = sensed.swept
+    sw_min = np.inf
+    proven = True
+    for pts, piece in zip(sw.pieces, sw.shapes(), strict=True):
+        a = fcl_.shape_object(piece, T_obj)
+        for o_pts, o_piece in zip(o_sw.pieces, sensed.swept_shapes, strict=True):
+            r, n_ab = _separation(fcl_, a, fcl_.shape_object(o_piece, T_o))
+
+            def gap_of(N, pts=pts, o_pts=o_pts):
+                return -_points_support_world(o_pts, T_o, -N) - _points_support_world(pts, T_obj, N)
+
+            _, gp = _best_direction(gap_of, _candidates(n_ab, T_obj, T_o))
+            sw_min = min(sw_min, float(r.distance_m), gp)
+            if gp <= 0.0:
+                proven = False
+    return _replace(
+        entry,
+        status="safe" if proven else "unsafe",
+        decided_by="swept",
+        swept_distance_m=float(sw_min),
+    )
 
 
 def _worse(a: ObstacleClearance, b: ObstacleClearance) -> bool:

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from safeplan.collision.sensed import SensedObstacle, sense_obstacle
 from safeplan.errors import InvalidInputError
 from safeplan.geometry.obstacle import Obstacle
 from safeplan.geometry.shapes import SHAPE_KINDS, Shape, shape_from_spec
@@ -71,6 +72,10 @@ class Scene:
         obstacles: the obstacles (at least one, unique names).
         frame: name of the scene frame.
         source: file the scene came from (or a description).
+        sensed: the obstacles located by sensing (:mod:`safeplan.collision.sensed`):
+            their nominal geometry, pose bounds and margins. Their entries in
+            ``obstacles`` are their swept hulls, which contain them at every pose
+            their data allow.
         robot_content: what a MoveIt scene says about the robot (link padding and
             scale, allowed collisions, attached objects), applied when planning
             (:meth:`safeplan.planning.RobotModel.with_scene`); None for safeplan scenes
@@ -81,6 +86,58 @@ class Scene:
     frame: str = "world"
     source: str = ""
     robot_content: RobotContent | None = None
+    sensed: tuple[SensedObstacle, ...] = ()
+
+    def __post_init__(self) -> None:
+        names = {o.name for o in self.obstacles}
+        for s in self.sensed:
+            if s.name not in names:
+                raise InvalidInputError(
+                    f'sensed obstacle "{s.name}" is not one of the scene\'s obstacles', "Scene"
+                )
+
+    def sensed_obstacle(self, name: str) -> SensedObstacle | None:
+        """The :class:`~safeplan.collision.SensedObstacle` called ``name``, or None."""
+        for s in self.sensed:
+            if s.name == name:
+                return s
+        return None
+
+    def with_inflation(self, mode: str) -> Scene:
+        """The scene with each sensed obstacle as its geometry in inflation ``mode``.
+
+        ``"swept"`` is the scene itself (its sensed obstacles already are their swept
+        hulls); ``"padding"`` grows their nominal shapes by their scalar pads; ``"none"``
+        puts them at their nominal poses (their uncertainty ignored: for comparisons).
+        """
+        if not self.sensed or mode == "swept":
+            return self
+        return self._replaced({s.name: s.inflated(mode) for s in self.sensed})
+
+    def at_poses(self, poses: dict[str, np.ndarray]) -> Scene:
+        """The scene with sensed obstacles at given poses (their own shapes; a re-check).
+
+        Args:
+            poses: obstacle name -> (4, 4) pose in the scene frame; sensed obstacles not
+                named stay as they are.
+
+        Raises:
+            InvalidInputError: a name that is not a sensed obstacle of the scene.
+        """
+        out = {}
+        for name, T in poses.items():
+            s = self.sensed_obstacle(name)
+            if s is None:
+                raise InvalidInputError(f'no sensed obstacle "{name}"', "Scene.at_poses")
+            out[name] = s.at_pose(T)
+        return self._replaced(out)
+
+    def _replaced(self, by_name: dict[str, Obstacle]) -> Scene:
+        from dataclasses import replace
+
+        obstacles = tuple(by_name.get(o.name, o) for o in self.obstacles)
+        sensed = tuple(s for s in self.sensed if s.name not in by_name)
+        return replace(self, obstacles=obstacles, sensed=sensed)
 
     def obstacle(self, name: str) -> Obstacle:
         """The obstacle called ``name``.
@@ -175,7 +232,7 @@ def load_scene(
 
 
 _SCENE_FIELDS = ("frame", "obstacles", "name", "description")
-_OBSTACLE_FIELDS = ("name", "position", "quaternion")
+_OBSTACLE_FIELDS = ("name", "position", "quaternion", "sensing")
 
 
 def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> Scene:
@@ -196,7 +253,8 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
     if not items:
         raise InvalidInputError("the scene has no obstacles", where="scene")
     check_count(len(items), TOL.max_scene_parts, 'field "obstacles"', "obstacles")
-    obstacles = []
+    obstacles: list[Obstacle | None] = []
+    pending: list[tuple[int, str, Shape | None, Any, str]] = []
     seen: set[str] = set()
     for i, item in enumerate(items):
         where = f"obstacle {i}"
@@ -213,13 +271,28 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
         seen.add(name)
         kinds = [k for k in item if k in SHAPE_KINDS]
         check_keys(item, (*_OBSTACLE_FIELDS, *SHAPE_KINDS), where)
-        if len(kinds) != 1:
+        sensing = item.get("sensing")
+        if len(kinds) > 1 or (not kinds and sensing is None):
             raise InvalidInputError(
                 f"an obstacle needs exactly one shape ({', '.join(SHAPE_KINDS)}), got "
                 f"{kinds or 'none'}",
                 where=where,
             )
-        shape = shape_from_spec({kinds[0]: item[kinds[0]]}, where, Path(base_dir))
+        shape = (
+            shape_from_spec({kinds[0]: item[kinds[0]]}, where, Path(base_dir)) if kinds else None
+        )
+        if sensing is not None:
+            fixed = [k for k in ("position", "quaternion") if k in item]
+            if fixed:
+                raise InvalidInputError(
+                    f"a sensed obstacle's pose comes from its sensing data: drop "
+                    f"{' and '.join(fixed)}",
+                    where=at_field(where, fixed[0]),
+                )
+            pending.append((i, name, shape, sensing, where))
+            obstacles.append(None)
+            continue
+        assert shape is not None
         T = pose_matrix(item.get("position"), item.get("quaternion"), where)
         obstacles.append(Obstacle(name, ((shape, T),)))
     frame = doc.get("frame", "world")
@@ -227,7 +300,27 @@ def scene_from_dict(doc: Any, base_dir: str | Path = ".", source: str = "") -> S
         raise InvalidInputError(
             f'field "frame" must be a name, got {describe(frame)}', where="scene"
         )
-    return Scene(tuple(obstacles), frame, source)
+    sensed = []
+    for i, name, shape, sensing, where in pending:
+        s = sense_obstacle(name, shape, _sensing_path(sensing, base_dir, where), frame, where)
+        sensed.append(s)
+        obstacles[i] = s.inflated("swept")
+    return Scene(tuple(o for o in obstacles if o is not None), frame, source, sensed=tuple(sensed))
+
+
+def _sensing_path(value: Any, base_dir: str | Path, where: str) -> Path:
+    """The sensing file of an obstacle (relative to the scene file's folder)."""
+    if not isinstance(value, str) or not value:
+        raise InvalidInputError(
+            f"expected the path of a scenario file, got {describe(value)}",
+            where=at_field(where, "sensing"),
+        )
+    path = Path(value)
+    if not path.is_absolute():
+        path = Path(base_dir) / path
+    if not path.is_file():
+        raise InvalidInputError(f"no such file: {path}", where=at_field(where, "sensing"))
+    return path
 
 
 # ---------------------------------------------------------------------- robot content (MoveIt)
