@@ -4,12 +4,18 @@
     python bench/error_study.py --quick            # CI-sized run (< 1 min) -> a temp folder
     python bench/error_study.py --workers 2
     python bench/error_study.py --cluster tcp://scheduler:8786   # an existing Dask cluster
+    python bench/error_study.py --cells curved_cylinder cylinder:faces   # some cells only
 
 Per trial both polytopes are built from the same data: the report's first-order
 one and the guaranteed one (the default). Writes error_study.json (every trial and
 the summary), error_study.md (tables, side by side) and, with matplotlib,
-error_study_coverage.png and error_study_tightness.png. Exits 1 if an exactly
-consistent pose lies outside the guaranteed polytope or its margins (a bug).
+error_study_coverage.png and error_study_tightness.png. A run of some cells only
+(``--cells``) writes error_study_cells.json and error_study_cells.md (no plots),
+leaving the full study's files alone. The round cylinder sensed on its curved side
+(``curved_cylinder``) is reported apart, side by side with the faceted cylinder
+sensed with faces, and measured on the slice orthogonal to its free spin. Exits 1
+if an exactly consistent pose lies outside the guaranteed polytope or its margins
+(a bug).
 """
 
 from __future__ import annotations
@@ -24,7 +30,10 @@ from pathlib import Path
 
 import numpy as np
 
+from safeplan.errors import InvalidInputError
 from safeplan.evaluation.error_study import (
+    ALL_OBJECTS,
+    CURVED_OBJECTS,
     ERROR_LEVELS_MM,
     FEATURE_SETS,
     OBJECTS,
@@ -77,8 +86,6 @@ every trial):
 
 
 def _markdown(summary: dict, meta: dict) -> str:
-    levels = summary["levels"]
-    errs = [lv["error_mm"] for lv in levels]
     lines = [
         "# Error study",
         "",
@@ -89,6 +96,53 @@ def _markdown(summary: dict, meta: dict) -> str:
         "",
         _COLUMNS,
         "",
+    ]
+    bad = summary["violations"]
+    if summary["levels"]:  # the study of OBJECTS (absent from a run of curved cells only)
+        lines += _faceted_sections(summary)
+    else:
+        lines += [
+            "Exactly consistent poses outside the guaranteed polytope or its margins: "
+            + ("none." if not bad else f"**{len(bad)} trial(s), a bug** (listed at the end)."),
+        ]
+    lines += _curved_section(summary["cells"])
+    errors, notes = summary.get("errors", []), summary.get("notes", [])
+    if errors or notes:
+        lines += ["", "## Trials with a solver failure", ""]
+        lines += [
+            f"{len(errors)} trial(s) raised an unexpected exception (left out of every "
+            f"column above); in {len(notes)} a part failed (that part is left out: e.g. "
+            "the margins of one method) or needed a fallback (fresh LPs for the extents).",
+            "",
+            "| object | features | error (mm) | seed | what |",
+            "|---|---|---|---|---|",
+        ]
+        for r in errors:
+            lines.append(
+                f"| {r['object']} | {r['features']} | {r['error_mm']:g} | {r['seed']} | "
+                f"{r['error']} |"
+            )
+        for r in notes:
+            lines.append(
+                f"| {r['object']} | {r['features']} | {r['error_mm']:g} | {r['seed']} | "
+                f"{'; '.join(r['notes'])} |"
+            )
+    if bad:
+        lines += ["", "## Guarantee violations (bugs)", ""]
+        lines += ["| object | features | error (mm) | seed | what |", "|---|---|---|---|---|"]
+        for v in bad:
+            lines.append(
+                f"| {v['object']} | {v['features']} | {v['error_mm']:g} | {v['seed']} | "
+                f"{v['why']} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _faceted_sections(summary: dict) -> list[str]:
+    """Targets, per-level, per-feature-set and per-cell tables of the objects of ``OBJECTS``."""
+    levels = summary["levels"]
+    errs = [lv["error_mm"] for lv in levels]
+    lines = [
         "## Targets",
         "",
         "Median over trials (all objects and feature sets pooled, G closed) of the "
@@ -178,6 +232,8 @@ def _markdown(summary: dict, meta: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in cells:
+        if r["object"] not in OBJECTS:
+            continue  # in the curved section below
         lines.append(
             f"| {r['object']} | {r['features']} | {r['error_mm']:g} / {r['error_deg']:g} | "
             f"{r['trials']} | {_pct(r['fo_unbounded'])} | {_pct(r['fo_empty'])} | "
@@ -190,36 +246,69 @@ def _markdown(summary: dict, meta: dict) -> str:
             f"{_num(r['fo_margin_ratio_median'])} / {_num(r['rig_margin_ratio_median'])} | "
             f"{r['fo_margin_exceeded']} / {r['tightness_trials']} |"
         )
-    errors, notes = summary.get("errors", []), summary.get("notes", [])
-    if errors or notes:
-        lines += ["", "## Trials with a solver failure", ""]
-        lines += [
-            f"{len(errors)} trial(s) raised an unexpected exception (left out of every "
-            f"column above); in {len(notes)} a part failed (that part is left out: e.g. "
-            "the margins of one method) or needed a fallback (fresh LPs for the extents).",
-            "",
-            "| object | features | error (mm) | seed | what |",
-            "|---|---|---|---|---|",
-        ]
-        for r in errors:
-            lines.append(
-                f"| {r['object']} | {r['features']} | {r['error_mm']:g} | {r['seed']} | "
-                f"{r['error']} |"
-            )
-        for r in notes:
-            lines.append(
-                f"| {r['object']} | {r['features']} | {r['error_mm']:g} | {r['seed']} | "
-                f"{'; '.join(r['notes'])} |"
-            )
-    if bad:
-        lines += ["", "## Guarantee violations (bugs)", ""]
-        lines += ["| object | features | error (mm) | seed | what |", "|---|---|---|---|---|"]
-        for v in bad:
-            lines.append(
-                f"| {v['object']} | {v['features']} | {v['error_mm']:g} | {v['seed']} | "
-                f"{v['why']} |"
-            )
-    return "\n".join(lines) + "\n"
+    return lines
+
+
+#: the faceted cell the curved cylinder is set against
+_FACETED = ("cylinder", "faces")
+
+
+def _curved_section(cells: list[dict]) -> list[str]:
+    """The round cylinder's cells beside the faceted cylinder's ``faces`` cells, by error."""
+    curved = [r for r in cells if r["object"] in CURVED_OBJECTS]
+    if not curved:
+        return []
+    faceted = [r for r in cells if (r["object"], r["features"]) == _FACETED]
+    order = {
+        (obj, fs): i
+        for i, (obj, fs) in enumerate(
+            [_FACETED] + [(o, fs) for o, sets in CURVED_OBJECTS.items() for fs in sets]
+        )
+    }
+    rows = sorted(
+        faceted + curved, key=lambda r: (r["error_mm"], order[r["object"], r["features"]])
+    )
+    sets = "; ".join(
+        f"`{fs}`: " + ", ".join(f"{kinds.count(k)} `{k}`" for k in dict.fromkeys(kinds))
+        for sets_ in CURVED_OBJECTS.values()
+        for fs, kinds in sets_.items()
+    )
+    lines = [
+        "",
+        "## Round cylinder sensed on its curved side, against the faceted one",
+        "",
+        "`curved_cylinder`: a round cylinder of the faceted one's sizes (radius 2-10 cm, "
+        "length 5-30 cm), sensed with `cylinder` features (a point and normal on the "
+        f"side) and `face` features on its caps ({sets}); `cylinder` / `faces`: the "
+        "faceted cylinder (16 flats) with 5 faces, from the same run. The round one's "
+        "spin is free in both polytopes: its metrics are taken on the slice orthogonal "
+        "to the free direction (*on slice*: trials measured so). Every pose (the true "
+        "one, the exact ones) is first spun about its own axis onto the slice (the "
+        "spin changes no residual and no occupied point), extents and margins are "
+        "those of the polytope pinned to the slice, and the SLSQP directions are "
+        "orthogonal to the spin. *G misses*: exact poses outside the guaranteed "
+        "polytope (must be 0).",
+        "",
+        "| object | features | error (mm / deg) | trials | on slice | G closes | G refused "
+        "| G cov. (true) | exact poses | G misses | G cov. (exact) | G/FO (90th pct) "
+        "| FO cov. (true) | FO cov. (exact) | extent/spread FO / G | margin ratio FO / G "
+        "| FO margins exceeded |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['object']} | {r['features']} | {r['error_mm']:g} / {r['error_deg']:g} | "
+            f"{r['trials']} | {r.get('slice_trials', 0)} | {_pct(r['rig_closed'])} | "
+            f"{_pct(r['rig_refused'])} | {_pct(r['rig_coverage'])} | {r['exact_poses']} | "
+            f"{r.get('rig_exact_missed', '-')} | {_pct(r['rig_exact_coverage'])} | "
+            f"{_num(r['ratio_rig_fo_median'], '.3f')} ({_num(r['ratio_rig_fo_p90'], '.2f')}) | "
+            f"{_pct(r['fo_coverage'])} | {_pct(r['fo_exact_coverage'])} | "
+            f"{_num(r['fo_extent_vs_spread_median'])} / "
+            f"{_num(r['rig_extent_vs_spread_median'])} | "
+            f"{_num(r['fo_margin_ratio_median'])} / {_num(r['rig_margin_ratio_median'])} | "
+            f"{r['fo_margin_exceeded']} / {r['tightness_trials']} |"
+        )
+    return lines
 
 
 def _series(rows: list[dict], key: str, **match) -> tuple[list[float], list[float]]:
@@ -334,20 +423,38 @@ def main(argv=None) -> int:
         "--out", type=Path, default=None, help="output folder (default docs/evaluation)"
     )
     ap.add_argument("--from-json", type=Path, default=None, help="re-render tables/plots of a run")
+    ap.add_argument(
+        "--cells",
+        nargs="+",
+        default=None,
+        metavar="OBJECT[:FEATURES]",
+        help=f"run only these cells (objects: {', '.join(ALL_OBJECTS)}; features of "
+        f"{', '.join(OBJECTS)}: {', '.join(FEATURE_SETS)}; of "
+        + "; of ".join(f"{o}: {', '.join(fs)}" for o, fs in CURVED_OBJECTS.items())
+        + "); writes error_study_cells.{json,md}",
+    )
     args = ap.parse_args(argv)
     if args.from_json:
         doc = json.loads(args.from_json.read_text())
         out = args.from_json.parent
-        (out / "error_study.md").write_text(_markdown(doc["summary"], doc["meta"]))
+        md = args.from_json.with_suffix(".md")  # error_study_cells.json: no plots
+        md.write_text(_markdown(doc["summary"], doc["meta"]))
         print(_markdown(doc["summary"], doc["meta"]))
-        print("wrote", out / "error_study.md", " ".join(_plots(doc["summary"], out)))
+        plots = _plots(doc["summary"], out) if md.name == "error_study.md" else []
+        print("wrote", md, " ".join(plots))
         return 0
     levels = ERROR_LEVELS_MM
     if args.quick:
         args.trials, args.tightness_trials, levels = 3, 1, (1.0, 10.0)
     out = args.out or (Path(tempfile.mkdtemp()) if args.quick else Path("docs/evaluation"))
+    try:
+        params = trial_params(
+            args.trials, args.tightness_trials, levels, tuple(args.cells) if args.cells else None
+        )
+    except InvalidInputError as exc:
+        ap.error(str(exc))
+    stem = "error_study_cells" if args.cells else "error_study"
     out.mkdir(parents=True, exist_ok=True)
-    params = trial_params(args.trials, args.tightness_trials, levels)
     t0 = time.perf_counter()
     results = run_tasks(
         error_trial, params, workers=args.workers, cluster=args.cluster, desc="error study"
@@ -366,13 +473,13 @@ def main(argv=None) -> int:
         "python": platform.python_version(),
         "seconds": seconds,
     }
-    (out / "error_study.json").write_text(
+    (out / f"{stem}.json").write_text(
         json.dumps({"meta": meta, "summary": summary, "trials": results}, indent=1)
     )
-    (out / "error_study.md").write_text(_markdown(summary, meta))
-    plots = _plots(summary, out)
+    (out / f"{stem}.md").write_text(_markdown(summary, meta))
+    plots = [] if args.cells else _plots(summary, out)
     print(_markdown(summary, meta))
-    print(f"wrote {out}/error_study.json, error_study.md {' '.join(plots)}")
+    print(f"wrote {out}/{stem}.json, {stem}.md {' '.join(plots)}")
     for t in summary["targets"].values():
         print(
             f"target at {t['error_mm']:g} mm: median guaranteed/first-order extent ratio "

@@ -137,6 +137,9 @@ class Tolerances:
         sampling_scale_m: search unit of a position axis whose first-order extent
             is not finite.
         sampling_scale_rad: the same for a rotation axis.
+        symmetry_slice: largest ``|F (x - x_nom)|`` (chart units) left when a consistent
+            pose is moved by the shape's own symmetry onto the slice orthogonal to
+            the free directions ``F`` (safeplan/pose/sampling.py).
         export_grid_m: spacing of the grid exported mesh vertices are snapped to
             (``safeplan inflate``, safeplan/margins/export.py): ``2**-20`` m (0.95 um),
             exact in float32 (STL, PLY, glTF) below 16 m, and distinct vertices stay
@@ -225,6 +228,7 @@ class Tolerances:
     sampling_ftol: float = 1e-12
     sampling_scale_m: float = 1e-3
     sampling_scale_rad: float = 1e-2
+    symmetry_slice: float = 1e-12
     export_grid_m: float = 2.0**-20
     export_guard_m: float = 1e-7
     export_guard_rel: float = 2.0**-21

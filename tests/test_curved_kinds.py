@@ -19,7 +19,11 @@ from safeplan.pose import Feature, compute_pose_bounds
 from safeplan.pose.constraints import pose_jacobians
 from safeplan.pose.features import group_features
 from safeplan.pose.rotations import exp_so3
-from safeplan.pose.sampling import extreme_consistent_poses, sample_consistent_poses
+from safeplan.pose.sampling import (
+    extreme_consistent_poses,
+    sample_consistent_poses,
+    to_symmetry_slice,
+)
 from safeplan.pose.synthetic import cylinder_features, random_pose, sphere_features
 from safeplan.pose.taylor import Box
 from tests.test_enclosure import _box_points, _random_box
@@ -212,53 +216,6 @@ def _outside(P, X):
     return np.max(X @ P.A.T - P.b - ROUND * (1.0 + np.abs(P.b)), axis=1)
 
 
-def _to_slice(pb, X):
-    """Consistent poses moved by the object's own symmetry onto the slice of the guarantee.
-
-    The guarantee covers the slice orthogonal to the free directions (the cylinder's
-    spin, the sphere's rotations); every consistent pose is such a motion of one in
-    it. A sphere is turned back to the nominal rotation about its centre; a cylinder
-    is spun about its axis until its rotation has no part along the free direction.
-    """
-    chart = pb.chart("local")
-    F = pb.polytope.free_directions
-    if not F.shape[0]:
-        return X
-    b0 = pb.batches[0]
-    u = b0.data["u"][0]
-    R_nom = pb.nominal.rotation
-    out = []
-    for x in X:
-        p = chart.pose(x)
-        R, t = p.rotation, p.position
-        c = R @ u + t  # the axis point / centre, world
-        if "m" not in b0.data:  # sphere
-            R2 = R_nom
-        else:
-            m = b0.data["m"][0]
-
-            def f(th, R=R, m=m, c=c):
-                R2 = R @ exp_so3(th * m)
-                return float(F[0] @ chart.coords(R2[None], (c - R2 @ u)[None])[0]), R2
-
-            # the sign change of least rotation on a grid of spins, then bisection
-            grid = np.linspace(-np.pi, np.pi, 361)
-            vals = np.array([f(th)[0] for th in grid])
-            turns = [np.linalg.norm(chart.coords(f(th)[1][None], c[None])[0][3:]) for th in grid]
-            cross = np.nonzero(np.sign(vals[:-1]) != np.sign(vals[1:]))[0]
-            i = int(cross[np.argmin([turns[j] for j in cross])])
-            lo, hi = grid[i], grid[i + 1]
-            for _ in range(60):  # bisection on the spin angle
-                mid = 0.5 * (lo + hi)
-                if np.sign(f(mid)[0]) == np.sign(f(lo)[0]):
-                    lo = mid
-                else:
-                    hi = mid
-            R2 = f(0.5 * (lo + hi))[1]
-        out.append(chart.coords(R2[None], (c - R2 @ u)[None])[0])
-    return np.array(out)
-
-
 @pytest.mark.parametrize(("err_mm", "fill"), [(1.0, 0.95), (3.0, 1.0), (10.0, 0.95)])
 def test_every_exactly_consistent_pose_lies_in_the_guaranteed_polytope(err_mm, fill):
     closed = 0
@@ -281,7 +238,7 @@ def test_every_exactly_consistent_pose_lies_in_the_guaranteed_polytope(err_mm, f
             np.array([s.rotation for s in S]).reshape(-1, 3, 3),
             np.array([s.position for s in S]).reshape(-1, 3),
         )
-        X = _to_slice(pb, np.vstack([X, Xs, x_true[None]]))
+        X = to_symmetry_slice(pb, np.vstack([X, Xs, x_true[None]]))
         assert np.all(_outside(P, X) <= 0.0), "an exactly consistent pose lies outside"
         closed += 1
     if err_mm <= 3.0:

@@ -1,6 +1,7 @@
 """The report's missing error study: both pose-bound methods against sensor error size.
 
-For seeded random objects (boxes, faceted cylinders, a non-convex L-bracket),
+For seeded random objects (boxes, faceted cylinders, a non-convex L-bracket;
+apart from them a round cylinder sensed on its curved side, ``CURVED_OBJECTS``),
 true poses and feature sets, each datum is perturbed inside its bounds and the
 pose stage run once. Both polytopes are then built from the same data: the
 report's first-order one (``PoseBounds.first_order_polytope``) and the guaranteed
@@ -35,6 +36,18 @@ spread of the consistent poses (``*_extent_vs_spread``, median over axes) and th
 margins against the largest consistent reach (``*_margin_ratio``, median over
 directions). Any exactly consistent pose outside the guaranteed polytope or its
 margins is a bug.
+
+The round cylinder sensed with ``cylinder`` features on its side and ``face``
+features on its caps leaves its spin free: both polytopes are unbounded along
+it, and the guarantee covers the slice orthogonal to the free direction. Such
+trials (``slice``: true) are measured on that slice: every pose (the true one,
+the exact ones) is first spun about its own axis onto it
+(:func:`~safeplan.pose.sampling.to_symmetry_slice`; the spin leaves every
+residual and the occupied space unchanged), extents and margins are those of
+the polytope pinned to it (:func:`~safeplan.margins.directional.pin_symmetries`),
+and the SLSQP directions are taken orthogonal to the spin. The curved cells are
+reported apart: the pooled per-level, target and per-feature-set summaries are
+those of ``OBJECTS`` only, as before.
 """
 
 from __future__ import annotations
@@ -44,24 +57,37 @@ import traceback
 
 import numpy as np
 
-from safeplan.errors import EnclosureError, InconsistentDataError, UnboundedError
+from safeplan.errors import (
+    EnclosureError,
+    InconsistentDataError,
+    InvalidInputError,
+    UnboundedError,
+)
 from safeplan.pose import Feature, compute_pose_bounds
 from safeplan.pose.polytope import PosePolytope
-from safeplan.pose.sampling import extreme_consistent_poses, sample_consistent_poses
+from safeplan.pose.sampling import (
+    extreme_consistent_poses,
+    sample_consistent_poses,
+    to_symmetry_slice,
+)
 from safeplan.pose.synthetic import (
     box_features,
+    cylinder_features,
     l_bracket_mesh,
     polyhedron_features,
     random_pose,
 )
 
 __all__ = [
+    "ALL_OBJECTS",
+    "CURVED_OBJECTS",
     "ERROR_LEVELS_MM",
     "FEATURE_SETS",
     "METHOD_PREFIXES",
     "OBJECTS",
     "TARGETS",
     "error_trial",
+    "feature_sets",
     "summarise",
     "trial_params",
 ]
@@ -73,6 +99,19 @@ FEATURE_SETS = {
     "vertices": ["vertex"] * 4,
     "mixed": ["face", "face", "edge", "vertex", "face_point", "edge_point"],
 }
+#: objects sensed on curved surfaces, each with its own feature sets (kinds of
+#: :func:`~safeplan.pose.synthetic.cylinder_features`); their cells come after those
+#: of ``OBJECTS`` (whose seeds they leave unchanged) and are kept out of the pooled
+#: summaries. ``side+caps``: six points with normals on the side, a face on each
+#: cap; ``3 side+2 caps``: three on the side, five features as ``faces`` has.
+CURVED_OBJECTS = {
+    "curved_cylinder": {
+        "side+caps": ["cylinder"] * 6 + ["cap"] * 2,
+        "3 side+2 caps": ["cylinder"] * 3 + ["cap"] * 2,
+    }
+}
+#: every object of the study, in the order of its cells (and seeds)
+ALL_OBJECTS = OBJECTS + tuple(CURVED_OBJECTS)
 #: position error bounds (mm); tilt bounds are half as many degrees
 ERROR_LEVELS_MM = (0.1, 0.3, 1.0, 3.0, 10.0)
 #: issue targets: median (over trials) guaranteed / first-order extent ratio, per error (mm)
@@ -86,9 +125,22 @@ _N_SAMPLES = 200  # rejection samples of the consistent set per tightness trial
 _N_RANDOM_DIRECTIONS = 8  # SLSQP directions besides the +-axes
 
 
+def feature_sets(obj: str) -> dict[str, list[str]]:
+    """The feature sets (name -> kinds) the study senses object ``obj`` with.
+
+    Raises:
+        InvalidInputError: ``obj`` is not one of ``ALL_OBJECTS``.
+    """
+    if obj in OBJECTS:
+        return FEATURE_SETS
+    if obj in CURVED_OBJECTS:
+        return CURVED_OBJECTS[obj]
+    raise InvalidInputError(f"unknown error-study object {obj!r}; accepted: {ALL_OBJECTS}")
+
+
 def _object(rng: np.random.Generator, kind: str):
     """(shape, mesh vertices, mesh faces or None) of a random object of ``kind``."""
-    from safeplan.geometry.shapes import Box, Mesh
+    from safeplan.geometry.shapes import Box, Cylinder, Mesh
 
     if kind == "box":
         size = rng.uniform(0.03, 0.3, 3)
@@ -100,16 +152,22 @@ def _object(rng: np.random.Generator, kind: str):
             float(rng.uniform(0.02, 0.1)), float(rng.uniform(0.05, 0.3)), sections=16
         )
         return Mesh(V, F, source="faceted cylinder"), V, F
+    if kind == "curved_cylinder":  # the faceted one's size distribution, round
+        radius, length = float(rng.uniform(0.02, 0.1)), float(rng.uniform(0.05, 0.3))
+        return Cylinder(radius, length), None, None
     if kind == "bracket":
         s = float(rng.uniform(0.5, 2.0))
         V, F = l_bracket_mesh()
         V = V * s
         return Mesh(V, F, source="L-bracket"), V, F
-    raise ValueError(f"unknown object {kind!r}; accepted: {OBJECTS}")
+    raise InvalidInputError(f"unknown error-study object {kind!r}; accepted: {ALL_OBJECTS}")
 
 
 def trial_params(
-    trials: int, tightness_trials: int, levels: tuple[float, ...] = ERROR_LEVELS_MM
+    trials: int,
+    tightness_trials: int,
+    levels: tuple[float, ...] = ERROR_LEVELS_MM,
+    cells: tuple[str, ...] | None = None,
 ) -> list[dict]:
     """Every trial's parameters; the seed is unique per trial and fixes it entirely.
 
@@ -117,11 +175,25 @@ def trial_params(
         trials: trials per (object, feature set, error) cell.
         tightness_trials: how many of them also gather exactly consistent poses.
         levels: position error bounds (mm).
+        cells: only these cells, each ``"object"`` (all its feature sets) or
+            ``"object:features"`` (default: every cell of ``ALL_OBJECTS``); a cell's
+            seeds are those it has in the whole study.
+
+    Raises:
+        InvalidInputError: an object or feature set is not the study's.
     """
+    for cell in cells or ():
+        obj, _, fs = cell.partition(":")
+        if fs and fs not in feature_sets(obj):
+            raise InvalidInputError(
+                f"unknown feature set {fs!r} of {obj!r} in cell {cell!r}; accepted: "
+                f"{list(feature_sets(obj))}"
+            )
+        feature_sets(obj)  # refuses an unknown object
     out = []
     seed = 0
-    for obj in OBJECTS:
-        for fs in FEATURE_SETS:
+    for obj in ALL_OBJECTS:
+        for fs in feature_sets(obj):
             for err in levels:
                 for t in range(trials):
                     out.append(
@@ -134,7 +206,9 @@ def trial_params(
                         }
                     )
                     seed += 1
-    return out
+    if cells is None:
+        return out
+    return [p for p in out if p["object"] in cells or f"{p['object']}:{p['features']}" in cells]
 
 
 def _reach(shape, R: np.ndarray, t: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -159,21 +233,33 @@ def _canonical(chart, X: np.ndarray) -> np.ndarray:
     return chart.coords(R, t)
 
 
-def _exact_poses(pb, fo_bounded: bool, x_true: np.ndarray, rng: np.random.Generator) -> dict:
+def _exact_poses(
+    pb,
+    fo_bounded: bool,
+    x_true: np.ndarray,
+    rng: np.random.Generator,
+    free: np.ndarray | None = None,
+) -> dict:
     """Exactly consistent poses: SLSQP extremes, rejection samples and the true pose.
 
     Args:
         pb: the pose bounds (method ``"rigorous"``).
-        fo_bounded: whether the first-order polytope is bounded (rejection samples
-            are drawn about it, else about the guaranteed one).
+        fo_bounded: whether the first-order polytope is bounded (on the slice, if
+            ``free``; rejection samples are drawn about it, else about the
+            guaranteed one).
         x_true: (6,) local-chart coordinates of the true pose.
         rng: the trial's generator.
+        free: (f, 6) free directions that only turn the object onto itself, or
+            None: the SLSQP directions are taken orthogonal to them and every pose
+            is moved by that symmetry onto the slice orthogonal to them.
 
     Returns:
         ``{"X": (k, 6) canonical local-chart coordinates, "n_extremes", "n_samples"}``.
     """
     chart = pb.chart("local")
     C = np.vstack([np.eye(6), -np.eye(6), rng.normal(size=(_N_RANDOM_DIRECTIONS, 6))])
+    if free is not None:
+        C = C - (C @ free.T) @ free  # along the spin the data do not bound the pose
     X_ext = extreme_consistent_poses(pb, C, start=x_true)
     if fo_bounded:
         # candidates about the first-order polytope grown 1.5x: the consistent set is
@@ -188,6 +274,8 @@ def _exact_poses(pb, fo_bounded: bool, x_true: np.ndarray, rng: np.random.Genera
     else:
         X_s = np.zeros((0, 6))
     X = _canonical(chart, np.vstack([X_ext, X_s, x_true[None]]))
+    if free is not None:
+        X = to_symmetry_slice(pb, X, free)
     return {"X": X, "n_extremes": len(X_ext), "n_samples": len(X_s)}
 
 
@@ -196,24 +284,31 @@ def _features(p: dict):
     rng = np.random.default_rng(p["seed"])
     shape, V, F = _object(rng, p["object"])
     true = random_pose(rng)
-    kinds = FEATURE_SETS[p["features"]]
+    kinds = feature_sets(p["object"])[p["features"]]
     err_m = p["error_mm"] * 1e-3
     err_rad = np.radians(p["error_mm"] * 0.5)
-    if F is None:
+    if p["object"] in CURVED_OBJECTS:
+        specs = cylinder_features(rng, shape.radius, shape.length, true, kinds, err_m, err_rad)
+    elif F is None:
         specs = box_features(rng, V, true, kinds, err_m, err_rad)
     else:
         specs = polyhedron_features(rng, V, F, true, kinds, err_m, err_rad)
     return rng, shape, true, [Feature.from_dict(s, i) for i, s in enumerate(specs)]
 
 
-def _first_order(pb, x_true: np.ndarray) -> tuple[PosePolytope | None, dict]:
-    """The first-order polytope (None when empty) and its status and true-pose coverage."""
+def _first_order(pb, x_true: np.ndarray, pin) -> tuple[PosePolytope | None, dict]:
+    """The first-order polytope (None when empty) and its status and true-pose coverage.
+
+    ``pin`` maps a polytope to the one pinned to the slice of its symmetric free
+    directions (the identity without them); the pinned polytope is returned.
+    """
     try:
         P = pb.first_order_polytope
     except InconsistentDataError:
         return None, {"fo_status": "empty", "fo_covered": False}
     half = np.abs(P.b - P.A @ P.x_nominal)
     violation = float(np.max((P.A @ x_true - P.b) / half))
+    P = pin(P)
     return P, {
         "fo_status": "ok" if P.bounded else "unbounded",
         "fo_covered": violation <= _COVER_SLACK,
@@ -221,8 +316,11 @@ def _first_order(pb, x_true: np.ndarray) -> tuple[PosePolytope | None, dict]:
     }
 
 
-def _rigorous(pb, x_true: np.ndarray) -> tuple[PosePolytope | None, dict]:
-    """The guaranteed polytope (None when refused or inconsistent) and its coverage."""
+def _rigorous(pb, x_true: np.ndarray, pin) -> tuple[PosePolytope | None, dict]:
+    """The guaranteed polytope (None when refused or inconsistent) and its coverage.
+
+    ``pin`` as for :func:`_first_order`.
+    """
     try:
         P = pb.polytope
     except EnclosureError as exc:
@@ -230,11 +328,36 @@ def _rigorous(pb, x_true: np.ndarray) -> tuple[PosePolytope | None, dict]:
     except InconsistentDataError:
         return None, {"rig_status": "inconsistent"}
     excess = float(_outside(P, x_true[None])[0])
+    P = pin(P)
     return P, {
         "rig_status": "ok" if P.bounded else "unbounded",
         "rig_covered": excess <= 0.0,
         "rig_excess": excess,
     }
+
+
+def _symmetric_free(pb, shape) -> np.ndarray | None:
+    """(f, 6) free directions of the data that only turn ``shape`` onto itself, or None.
+
+    Those of the guaranteed polytope (the first-order one's when it is refused);
+    None when nothing is free, a free direction moves the shape, or there is no
+    polytope. Shapes without symmetries (boxes, meshes) are not even asked.
+    """
+    from safeplan.margins.directional import pin_symmetries, symmetry_directions
+
+    R_nom = pb.nominal.rotation
+    if not symmetry_directions(shape, R_nom).shape[0]:
+        return None
+    for name in ("polytope", "first_order_polytope"):
+        try:
+            P = getattr(pb, name)
+        except (EnclosureError, InconsistentDataError):
+            continue
+        F = P.free_directions
+        if F.shape[0] and pin_symmetries(P, shape, R_nom).bounded:
+            return F
+        return None
+    return None
 
 
 def error_trial(p: dict) -> dict:
@@ -267,13 +390,22 @@ def error_trial(p: dict) -> dict:
 def _measure(p: dict, out: dict, notes: list[str]) -> None:
     """The measurements of :func:`error_trial`, added to ``out``."""
     from safeplan.margins import MarginModel, fibonacci_directions
+    from safeplan.margins.directional import pin_symmetries
 
     rng, shape, true, feats = _features(p)
     pb = compute_pose_bounds(feats, length_scale=float(shape.radius_m), method="rigorous")
     x_true = pb.chart("local").coords(true.rotation[None], true.position[None])[0]
-    P_fo, res = _first_order(pb, x_true)
+    free = _symmetric_free(pb, shape)
+
+    def pin(P: PosePolytope) -> PosePolytope:
+        return P if free is None else pin_symmetries(P, shape, pb.nominal.rotation)
+
+    if free is not None:  # measured on the slice of the guarantee (module docstring)
+        out["slice"] = True
+        x_true = to_symmetry_slice(pb, x_true[None], free)[0]
+    P_fo, res = _first_order(pb, x_true, pin)
     out.update(res)
-    P_rig, res = _rigorous(pb, x_true)
+    P_rig, res = _rigorous(pb, x_true, pin)
     out.update(res)
     bounded = {
         m: P
@@ -300,7 +432,7 @@ def _measure(p: dict, out: dict, notes: list[str]) -> None:
         out[f"{m}_padding_m"] = float(model.padding.padding_m)
     if not out["tightness"] or not bounded:
         return
-    exact = _exact_poses(pb, "fo" in bounded, x_true, rng)
+    exact = _exact_poses(pb, "fo" in bounded, x_true, rng, free)
     X = exact["X"]
     out["n_exact"] = len(X)
     out["n_extremes"] = exact["n_extremes"]
@@ -389,12 +521,14 @@ def _group(rs: list[dict]) -> dict:
         "exact_poses": sum(r["n_exact"] for r in tight),
         "extremes": sum(r["n_extremes"] for r in tight),
         "samples": sum(r["n_samples"] for r in tight),
+        "slice_trials": sum(bool(r.get("slice")) for r in rs),
     }
     for m in ("fo", "rig"):
         tm = [r for r in tight if f"{m}_exact_inside" in r]
         n_pts = sum(r["n_exact"] for r in tm)
         inside = sum(r[f"{m}_exact_inside"] * r["n_exact"] for r in tm)
         out[f"{m}_exact_coverage"] = inside / n_pts if n_pts else None
+        out[f"{m}_exact_missed"] = round(n_pts - inside) if n_pts else None
         for part, count in (("extremes", "n_extremes"), ("samples", "n_samples")):
             num = sum((r[f"{m}_{part}_inside"] or 0.0) * r[count] for r in tm)
             den = sum(r[count] for r in tm)
@@ -444,9 +578,10 @@ def summarise(results: list[dict]) -> dict:
 
     Returns:
         ``{"cells", "levels", "targets", "by_features", "first_below_99_9_mm",
-        "violations", "errors", "notes"}``: per (object, feature set, error) cell, per error level
-        (objects and feature sets pooled) and per feature set and error level
-        (objects pooled) the measurements of :func:`_group`; per targeted error level the
+        "violations", "errors", "notes"}``: per (object, feature set, error) cell (the
+        curved objects' too), per error level (the objects of ``OBJECTS`` and their
+        feature sets pooled) and per feature set and error level (``OBJECTS`` pooled)
+        the measurements of :func:`_group`; per targeted error level the
         pooled median guaranteed / first-order extent ratio against its target; per
         feature set the error at which first-order true-pose coverage first drops
         below 99.9 %; every trial where the guaranteed bounds missed an exactly
@@ -457,7 +592,8 @@ def summarise(results: list[dict]) -> dict:
     levels: dict[float, list[dict]] = {}
     for r in results:
         cells.setdefault((r["object"], r["features"], r["error_mm"]), []).append(r)
-        levels.setdefault(r["error_mm"], []).append(r)
+        if r["object"] in OBJECTS:  # the curved objects are reported apart
+            levels.setdefault(r["error_mm"], []).append(r)
     rows = [
         {"object": obj, "features": fs, "error_mm": err, "error_deg": err * 0.5} | _group(rs)
         for (obj, fs, err), rs in sorted(cells.items())
