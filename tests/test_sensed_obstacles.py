@@ -276,7 +276,7 @@ def test_planned_path_clears_every_pair_of_consistent_poses():
     from safeplan.pipeline import run_task
     from safeplan.planning.recheck import recheck_path
 
-    task = load_task(DATA / "task.yaml")
+    task = load_task(Path(__file__).parents[1] / "safeplan" / "data" / "tasks" / "probed_post.yaml")
     run = run_task(task)
     r = run.result
     assert r.status.value == "exact" and r.certified
@@ -302,3 +302,20 @@ def test_planned_path_clears_every_pair_of_consistent_poses():
         )
         hit.append(res.collides)
     assert not any(hit), "a certified path collides for a consistent pair of poses"
+
+
+def test_python_api_builds_a_scene_with_a_sensed_obstacle(tmp_path):
+    from safeplan.collision import sense_obstacle
+    from safeplan.io import load_scenario
+
+    feats, _ = _fixture_feats(12)
+    scen = load_scenario(_scenario(tmp_path, "fix.json", feats))
+    s = sense_obstacle("fixture", Box(FIXTURE), scen)
+    scene = Scene((s.inflated(),), sensed=(s,))
+    pb, model = _held_model(3)
+    T = pb.nominal.homogeneous()
+    T[:3, 3] = s.T_nominal[:3, 3] + np.array([0.0, 0.0, 0.2])
+    report = check_clearance(model, T, scene)
+    assert report.safe and report.obstacles[0].obstacle_margin_m > 0.0
+    with pytest.raises(InvalidInputError, match="not one of the scene"):
+        Scene((s.inflated(),), sensed=(s, sense_obstacle("x", Box(FIXTURE), scen)))

@@ -18,7 +18,7 @@ What a scene then holds for such an obstacle:
   the separating direction add up) and a planner uses to choose another inflation mode
   (:meth:`SensedObstacle.inflated`).
 
-Theory: docs/theory.md, "Sensed obstacles".
+Theory: docs/margins.md, "Sensed obstacles".
 """
 
 from __future__ import annotations
@@ -44,6 +44,7 @@ from safeplan.margins.directional import MarginModel
 from safeplan.margins.inflation import INFLATION_MODES, SweptHull, inflate, swept_hull
 
 if TYPE_CHECKING:
+    from safeplan.io.scenario import Scenario
     from safeplan.pose.estimate import PoseBounds
 
 __all__ = ["SensedObstacle", "sense_obstacle"]
@@ -143,19 +144,20 @@ def _located(exc: SafeplanError, where: str) -> SafeplanError:
 def sense_obstacle(
     name: str,
     shape: Shape | None,
-    sensing: str | Path,
-    scene_frame: str,
-    where: str,
+    sensing: str | Path | Scenario,
+    scene_frame: str = "world",
+    where: str = "",
 ) -> SensedObstacle:
     """Run the pose and margins stages on an obstacle's sensing file.
 
     Args:
         name: the obstacle's name.
         shape: its shape from the scene file, or None to take the scenario's ``object``.
-        sensing: the scenario file (features with model points in the obstacle's frame
-            and sensed values in the scene frame).
+        sensing: the scenario file, or a loaded :class:`~safeplan.io.Scenario`
+            (features with model points in the obstacle's frame and sensed values in
+            the scene frame).
         scene_frame: the scene's frame; a scenario that names another frame is refused.
-        where: the obstacle's place in the scene file, for messages.
+        where: the obstacle's place in the scene file, for messages (default: its name).
 
     Raises:
         InvalidInputError: unreadable sensing file, no shape or two shapes, a planar
@@ -164,13 +166,17 @@ def sense_obstacle(
         UnboundedError: the data leave a pose direction free that moves the obstacle.
         EnclosureError: the guaranteed bounds do not close.
     """
-    from safeplan.io.scenario import load_scenario
+    from safeplan.io.scenario import Scenario, load_scenario
     from safeplan.pose import compute_pose_bounds
 
-    path = Path(sensing)
-    at = f'{where}, sensing "{path}"'
+    where = where or f'obstacle "{name}"'
+    if isinstance(sensing, Scenario):
+        source, at = "(a Scenario)", where
+    else:
+        source = str(Path(sensing))
+        at = f'{where}, sensing "{source}"'
     try:
-        scen = load_scenario(path)
+        scen = sensing if isinstance(sensing, Scenario) else load_scenario(Path(sensing))
         if scen.space != "se3":
             raise InvalidInputError(
                 "a sensed obstacle needs a 3-D (se3) scenario", where=f'{at}, field "space"'
@@ -197,7 +203,7 @@ def sense_obstacle(
             )
         bounds = compute_pose_bounds(scen, chart="local", length_scale=float(shape.radius_m))
         model = MarginModel.build(bounds.polytope, shape, bounds.nominal.rotation)
-        sensed = SensedObstacle(name, shape, bounds, model, str(path))
+        sensed = SensedObstacle(name, shape, bounds, model, source)
         _ = sensed.swept  # unbounded or failing inflation is found here, where data enter
     except SafeplanError as exc:
         raise _located(exc, at) from exc

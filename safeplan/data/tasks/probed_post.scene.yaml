@@ -7,7 +7,7 @@ obstacles:
     position: [0.65, 0.0, 0.20]
   - name: post
     box: {size: [0.10, 0.10, 0.30]}
-    sensing: post_contacts.json
+    sensing: probed_post.contacts.json
   - name: shelf_board_low
     box: {size: [0.36, 0.36, 0.02]}
     position: [0.0, 0.68, 0.45]
