@@ -145,6 +145,17 @@ class Tolerances:
             piece beyond the snapping, so that OBJ's 8 decimals never cut into it.
         export_guard_rel: the same relative to the piece's largest coordinate (float32
             rounding of coordinates beyond 16 m).
+        view_step_rad: largest joint change between two frames of a view's animation
+            (the closest approach is searched on these frames too).
+        view_max_frames: most frames of a view's animation (a longer path is stepped
+            more coarsely): 300 frames are 10 s at 30 frames per second.
+        view_marker_m: radius of the small balls marking points in a view (sensed
+            points, the closest approach's witness points).
+        view_min_cone_deg: smallest half-angle a tilt bound's cone is drawn with (a
+            0.5 degree cone would not be seen); the true bound is in its label.
+        view_refine_frames: frames of lowest clearance around which a view searches
+            the closest approach more finely.
+        view_refine_steps: sub-steps of that finer search on each neighbouring segment.
     """
 
     zero: float = 1e-12
@@ -228,6 +239,12 @@ class Tolerances:
     export_grid_m: float = 2.0**-20
     export_guard_m: float = 1e-7
     export_guard_rel: float = 2.0**-21
+    view_step_rad: float = 0.03
+    view_max_frames: int = 300
+    view_marker_m: float = 0.003
+    view_min_cone_deg: float = 4.0
+    view_refine_frames: int = 3
+    view_refine_steps: int = 12
 
 
 TOL = Tolerances()

@@ -71,6 +71,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "check": ("safeplan.cli.check_cmd", "clearance check of the object in a scene"),
     "inflate": ("safeplan.cli.inflate_cmd", "write the inflated object for other stacks"),
     "plan": ("safeplan.cli.plan_cmd", "plan a certified path for a task file"),
+    "view": ("safeplan.cli.view_cmd", "write a 3-D view (HTML) of a task, plan or scenario"),
 }
 
 

@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--no-png", action="store_true", help="do not write the plot")
     parser.add_argument(
+        "--html", metavar="OUT", help="also write a 3-D view of the plan (extra 'view')"
+    )
+    parser.add_argument(
         "--samples",
         type=int,
         default=40,
@@ -83,6 +86,12 @@ def run(args: argparse.Namespace) -> int:
             f"must be an integer in 1 .. {TOL.max_demo_samples}, got {short_repr(args.samples)}",
             "--samples",
         )
+    if args.html is not None:
+        from safeplan.adapters.meshcat_ import viewer_script
+        from safeplan.cli.output import check_writable
+
+        viewer_script()  # a missing extra is said before the demo runs
+        check_writable(args.html)
     t0 = time.perf_counter()
     path = demo_task_path()
     task = load_task(path)
@@ -135,5 +144,9 @@ def run(args: argparse.Namespace) -> int:
                     if out
                     else "  (pip install 'safeplan[viz]' for the clearance plot)"
                 )
+    if args.html is not None:
+        from safeplan.cli.view_cmd import write_run_view
+
+        write_run_view(args.html, run_)
     print(f"\ndemo {'OK' if ok else 'FAILED'} in {time.perf_counter() - t0:.1f} s")
     return 0 if ok else 1

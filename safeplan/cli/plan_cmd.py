@@ -46,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="FILE",
         help="print the report and write the result as JSON to FILE",
     )
+    parser.add_argument(
+        "--html", metavar="OUT", help="also write a 3-D view of the result (extra 'view')"
+    )
     parser.add_argument("--inflation", choices=INFLATION_MODES, help="override the task's mode")
     parser.add_argument("--planner", help="override the task's OMPL planner")
     parser.add_argument(
@@ -119,6 +122,11 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.json is not None and args.json != "-":
         check_writable(args.json)  # before planning, not after
+    if args.html is not None:
+        from safeplan.adapters.meshcat_ import viewer_script
+
+        viewer_script()  # a missing extra is said before planning
+        check_writable(args.html)
     t0 = time.perf_counter()
     task = load_task(args.task)  # validates the file's seed in the same range
     load_s = time.perf_counter() - t0
@@ -140,5 +148,9 @@ def run(args: argparse.Namespace) -> int:
         if args.json is not None:
             write_atomic(args.json, json_text(doc, indent=1) + "\n")
             print(f"wrote {args.json}")
+    if args.html is not None:
+        from safeplan.cli.view_cmd import write_run_view
+
+        write_run_view(args.html, result, quiet=args.json == "-")
     ok = result.result.status.value == "exact" and result.result.certified
     return 0 if ok else 1

@@ -390,6 +390,27 @@ class ValidityChecker:
                 best, arg = d, p
         return float(best), arg
 
+    def closest_points(self, q: np.ndarray) -> tuple[float, int, np.ndarray, np.ndarray]:
+        """:meth:`clearance` at ``q`` with the two world-frame witness points of that pair.
+
+        Returns:
+            ``(distance_m, pair, point_a, point_b)``: FCL's signed distance of the closest
+            pair (``pair`` as in :meth:`pair_label`, -1 with NaN points when nothing is
+            checked) and its witness points on the pair's first and second body.
+        """
+        d, p = self.clearance(q)
+        if p < 0:
+            nan = np.full(3, np.nan)
+            return d, p, nan, nan
+        st = self.state(q)
+        self._generation += 1
+        a, b = self._pa_list[p], self._pb_list[p]
+        self._place(a, st.T_world_body)
+        if b < self._nm:
+            self._place(b, st.T_world_body)
+        res = fcl_.distance(self._objects[a], self._objects[b])
+        return float(res.distance_m), p, res.point_a, res.point_b
+
     # ------------------------------------------------------------------ internals
 
     def _place_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
