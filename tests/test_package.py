@@ -104,7 +104,7 @@ def test_a_stage_imports_only_earlier_stages(stage):
 
 
 #: third-party libraries whose APIs live in safeplan/adapters/ only (docs/architecture.md)
-ADAPTED = ("fcl", "trimesh", "coacd", "pinocchio", "ompl", "highspy")
+ADAPTED = ("fcl", "trimesh", "coacd", "pinocchio", "ompl", "highspy", "meshcat", "umsgpack")
 
 
 def _third_party_imports(path: Path) -> list[str]:
@@ -141,7 +141,7 @@ def test_examples_import_only_package_roots(path):
 def test_import_safeplan_does_not_import_heavy_backends():
     code = (
         "import sys, safeplan; "
-        "mods = ('fcl', 'ompl', 'pinocchio', 'trimesh', 'highspy'); "
+        "mods = ('fcl', 'ompl', 'pinocchio', 'trimesh', 'highspy', 'meshcat'); "
         "heavy = [m for m in mods if m in sys.modules]; "
         "print(','.join(heavy))"
     )

@@ -274,10 +274,8 @@ var safeplanPage = {page};
   }});
 
   if (wantProbe) {{
-    // let the viewer draw a few frames, then report what the page holds
-    var frames = 0;
+    // draw (synchronously: WebGL renders on the call), then report what the page holds
     function probe() {{
-      if (++frames < 4) {{ requestAnimationFrame(probe); return; }}
       viewer.render();
       var paths = [];
       var root = nodeByPath("meshcat");
@@ -307,7 +305,7 @@ var safeplanPage = {page};
       pre.textContent = JSON.stringify(out);
       pre.setAttribute("data-done", "1");
     }}
-    requestAnimationFrame(probe);
+    probe();
   }}
 }})();
 </script>
