@@ -112,7 +112,8 @@ def render_html(scene) -> str:
     lo, hi = scene.bounds()
     page = {
         "labels": {f"{ROOT}/{p.path}": p.label for p in scene.parts},
-        "centre": (0.5 * (lo + hi)).tolist(),
+        "centre": list(scene.target) if scene.target is not None else (0.5 * (lo + hi)).tolist(),
+        "camera": [float(v) for v in scene.camera],
         "radius": float(max(0.5 * np.linalg.norm(hi - lo), 0.05)),
         "duration": duration,
         "probe_node": f"{ROOT}/{_first_animated(scene)}",
@@ -207,7 +208,8 @@ var safeplanPage = {page};
   var THREE = MeshCat.THREE;
   var c = safeplanPage.centre, r = safeplanPage.radius;
   var target = new THREE.Vector3(c[0], c[1], c[2]);
-  var eye = new THREE.Vector3(c[0] + 1.6 * r, c[1] - 1.9 * r, c[2] + 1.2 * r);
+  var e = safeplanPage.camera;
+  var eye = new THREE.Vector3(c[0] + e[0] * r, c[1] + e[1] * r, c[2] + e[2] * r);
   // safeplan's world is meshcat's root frame (z up); the camera rig's is three.js's
   viewer.scene.updateMatrixWorld(true);
   var rig = viewer.camera.parent;

@@ -102,6 +102,9 @@ class ViewScene:
         entries: the side list.
         notes: lines shown above the list (the closest approach, the verdict, ...).
         closest_node: the node of the closest-approach marker, or "".
+        camera: where the camera starts: the eye's offset from the target, in radii of
+            the scene's bounding sphere (world frame, z up).
+        target: the point (world frame) the camera looks at; None: the scene's centre.
     """
 
     title: str
@@ -112,6 +115,8 @@ class ViewScene:
     entries: tuple[ViewEntry, ...] = ()
     notes: tuple[str, ...] = ()
     closest_node: str = ""
+    camera: tuple[float, float, float] = (1.6, -1.9, 1.2)
+    target: tuple[float, float, float] | None = None
 
     @property
     def categories(self) -> tuple[str, ...]:
