@@ -34,6 +34,7 @@ def _looking_at_object(view, camera):
 
 
 def demo_view():
+    """The demo task's plan view, looking at the box in the shelf."""
     from safeplan.io import load_task
     from safeplan.pipeline import run_task
     from safeplan.view import task_view
@@ -44,6 +45,7 @@ def demo_view():
 
 
 def scenario_view():
+    """The demo scenario's view, the box placed in the shelf of the demo scene."""
     from safeplan.cli.margin_cmd import load_margin_model
     from safeplan.collision import load_scene, pose_matrix
     from safeplan.view import scenario_view as make
@@ -56,6 +58,7 @@ def scenario_view():
 
 
 def mbm_view():
+    """The plan view of the MotionBenchMaker fixture's tabletop/0001 (Panda, a can)."""
     from safeplan.collision.scene import load_scene
     from safeplan.evaluation.mbm.held import HELD_LINK, TOUCHING, held_object
     from safeplan.evaluation.mbm.problems import placement_scene
@@ -77,6 +80,7 @@ def mbm_view():
 
 
 def main(argv=None) -> int:
+    """Write the screenshots; 0 when all three were made."""
     from PIL import Image
 
     from safeplan.view import browser, write_html
@@ -99,9 +103,8 @@ def main(argv=None) -> int:
             png = out / f"view_{name}.png"
             browser.screenshot(page, png, size=(1100, 700))
             Image.open(png).convert("RGB").save(png, optimize=True)
-            print(
-                f"{png}: {png.stat().st_size / 1024:.0f} kB (page {page.stat().st_size / 1e6:.2f} MB)"
-            )
+            kb, mb = png.stat().st_size / 1024, page.stat().st_size / 1e6
+            print(f"{png}: {kb:.0f} kB (page {mb:.2f} MB)")
     return 0
 
 

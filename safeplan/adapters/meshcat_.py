@@ -114,7 +114,7 @@ def render_html(scene) -> str:
         "labels": {f"{ROOT}/{p.path}": p.label for p in scene.parts},
         "centre": list(scene.target) if scene.target is not None else (0.5 * (lo + hi)).tolist(),
         "camera": [float(v) for v in scene.camera],
-        "radius": float(max(0.5 * np.linalg.norm(hi - lo), 0.05)),
+        "radius": max(0.5 * float(np.linalg.norm(hi - lo)), 0.05),
         "duration": duration,
         "probe_node": f"{ROOT}/{_first_animated(scene)}",
     }

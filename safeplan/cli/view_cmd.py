@@ -18,6 +18,7 @@ input or an unwritable OUT, 3 inconsistent data or unbounded pose, 4 the extra
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -58,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_method_argument(parser)
 
 
-def read_plan(path: str, robot) -> tuple[np.ndarray, dict]:
+def read_plan(path: str, robot) -> tuple[np.ndarray, Mapping]:
     """The joint path of a plan file and the document, checked against ``robot``.
 
     Raises:
