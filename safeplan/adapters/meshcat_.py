@@ -68,14 +68,17 @@ def _segments(node: str) -> tuple[str, ...]:
     return (ROOT, *(s for s in node.split("/") if s))
 
 
-def render_html(scene) -> str:
+def render_html(scene, palette) -> str:
     """The self-contained HTML page of a :class:`~safeplan.view.model.ViewScene`.
+
+    Args:
+        scene: the view.
+        palette: category -> colour (``rgb``, ``opacity``, ``legend``, ``css``), the
+            view stage's :data:`~safeplan.view.palette.PALETTE`.
 
     Raises:
         MissingExtraError: meshcat is not installed.
     """
-    from safeplan.view.palette import PALETTE
-
     animation, commands, geometry, mpath, umsgpack = _meshcat()
     packed: list[bytes] = []
 
@@ -89,7 +92,7 @@ def render_html(scene) -> str:
     send(commands.SetProperty("visible", False, mpath.Path(("Background",))))
     send(commands.SetProperty("visible", False, mpath.Path(("Axes",))))
     for part in scene.parts:
-        c = PALETTE[part.category]
+        c = palette[part.category]
         material = geometry.MeshLambertMaterial(
             color=c.rgb,
             opacity=c.opacity,
@@ -118,7 +121,7 @@ def render_html(scene) -> str:
         "duration": duration,
         "probe_node": f"{ROOT}/{_first_animated(scene)}",
     }
-    return _page(scene, packed, page)
+    return _page(scene, packed, page, palette)
 
 
 class _PathHolder:
@@ -132,18 +135,16 @@ def _first_animated(scene) -> str:
     return next(iter(scene.tracks), "")
 
 
-def _page(scene, packed: list[bytes], page: dict) -> str:
-    from safeplan.view.palette import PALETTE
-
+def _page(scene, packed: list[bytes], page: dict, palette) -> str:
     legend = "".join(
-        f'<div class="sp-row"><span class="sp-sw" style="background:{PALETTE[c].css};'
-        f'opacity:{max(PALETTE[c].opacity, 0.55)}"></span>{html.escape(PALETTE[c].legend)}</div>'
-        for c in scene.categories
+        f'<div class="sp-row"><span class="sp-sw" style="background:{palette[c].css};'
+        f'opacity:{max(palette[c].opacity, 0.55)}"></span>{html.escape(palette[c].legend)}</div>'
+        for c in (c for c in palette if c in scene.categories)
     )
     notes = "".join(f'<div class="sp-note">{html.escape(n)}</div>' for n in scene.notes)
     entries = "".join(
         f'<div class="sp-row sp-entry" title="{html.escape(e.detail)}">'
-        f'<span class="sp-sw" style="background:{PALETTE[e.category].css}"></span>'
+        f'<span class="sp-sw" style="background:{palette[e.category].css}"></span>'
         f'<span class="sp-name">{html.escape(e.name)}</span>'
         + (f' <span class="sp-detail">{html.escape(e.detail)}</span>' if e.detail else "")
         + "</div>"

@@ -62,7 +62,7 @@ def html_text(subject, **kwargs) -> str:
     """The HTML page of a view (see :func:`write_html`), as text."""
     from safeplan.adapters.meshcat_ import render_html
 
-    return render_html(_as_scene(subject, **kwargs))
+    return render_html(_as_scene(subject, **kwargs), PALETTE)
 
 
 def write_html(out: str | os.PathLike, subject, **kwargs) -> str:

@@ -326,7 +326,7 @@ def scenario_view(
     T = np.eye(4) if T_scene_data is None else np.asarray(T_scene_data, float)
     T_obj = T @ bounds.nominal.homogeneous()
     shape = model.shape
-    size = max(float(shape.radius_m), 1e-3)
+    size = max(float(shape.radius_m), TOL.view_marker_m)
     parts: list[ViewPart] = []
     entries: list[ViewEntry] = []
     notes: list[str] = []
