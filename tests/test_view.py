@@ -339,3 +339,18 @@ def test_mbm_view_in_chromium(mbm_html, mbm_run, tmp_path):
     report = _check_in_browser(mbm_html, names, n_parts, tmp_path)
     first, last = np.array(report["pose_first"]), np.array(report["pose_last"])
     assert np.abs(first - last).max() > 0.01
+
+
+def test_sensed_obstacles_are_drawn_at_their_nominal_pose_with_their_swept_hull(tmp_path):
+    out = tmp_path / "p.html"
+    assert main(["view", str(DATA / "tasks" / "probed_post.yaml"), "--html", str(out)]) == 0
+    labels = set(_labels(out.read_text(encoding="utf-8")).values())
+    assert "obstacle post (nominal pose)" in labels
+    assert any(lab.startswith("obstacle post: swept hull") for lab in labels)
+    assert "obstacle table" in labels
+    sensed = ROOT / "tests" / "data" / "sensed"
+    out = tmp_path / "s.html"
+    args = ["view", str(sensed / "held_box.json"), "--scene", str(sensed / "scene.yaml")]
+    assert main([*args, "--html", str(out)]) == 0
+    text = html.unescape(out.read_text(encoding="utf-8"))
+    assert "located by sensing: margins object" in text and "+ obstacle" in text

@@ -198,15 +198,12 @@ def task_view(
 
     opaque = 0
     for obs in task.scene.obstacles if task.scene is not None else ():
-        node = f"obstacles/{_node_name(obs.name)}"
-        meshes = [_apply(T, shape_mesh(s)[0]) for s, T in obs.world_parts()]
-        tris = [shape_mesh(s)[1] for s, _ in obs.world_parts()]
         opaque += len(obs.opaque)
-        if not meshes:
+        drawn = _obstacle_parts(task.scene, obs)
+        if not drawn:
             continue
-        V, F = merge_meshes(list(zip(meshes, tris, strict=True)))
-        parts.append(ViewPart(node, "shape", "obstacle", V, F, f"obstacle {obs.name}"))
-        entries.append(ViewEntry(obs.name, "obstacle"))
+        parts.extend(drawn)
+        entries.append(ViewEntry(obs.name, "obstacle", _sensed_note(task.scene, obs.name)))
 
     notes: list[str] = []
     d, pair, p_a, p_b, at = _closest_approach(checker.validity, Q)
@@ -248,6 +245,30 @@ def task_view(
         notes=tuple(notes),
         closest_node=closest_node,
     )
+
+
+def _obstacle_parts(scene, obs) -> list[ViewPart]:
+    """An obstacle's drawn parts; a sensed one at its nominal pose and its swept hull."""
+    node = f"obstacles/{_node_name(obs.name)}"
+    sensed = scene.sensed_obstacle(obs.name)
+    shown = sensed.nominal if sensed is not None else obs
+    pieces = [(_apply(T, shape_mesh(p)[0]), shape_mesh(p)[1]) for p, T in shown.world_parts()]
+    if not pieces:
+        return []
+    V, F = merge_meshes(pieces)
+    label = f"obstacle {obs.name}" + (" (nominal pose)" if sensed is not None else "")
+    out = [ViewPart(node, "shape", "obstacle", V, F, label)]
+    if sensed is not None:
+        hull = [(_apply(T, shape_mesh(p)[0]), shape_mesh(p)[1]) for p, T in obs.world_parts()]
+        V, F = merge_meshes(hull)
+        text = f"obstacle {obs.name}: swept hull (every pose its sensing allows)"
+        out.append(ViewPart(f"{node}_swept", "shape", "swept", V, F, text))
+    return out
+
+
+def _sensed_note(scene, name: str) -> str:
+    """``"located by sensing"`` for a sensed obstacle of ``scene``, else ``""``."""
+    return "located by sensing" if scene.sensed_obstacle(name) is not None else ""
 
 
 def _nominal_pieces(shape) -> tuple[Any, ...]:
@@ -345,15 +366,14 @@ def scenario_view(
     if scene is not None:
         report = check_clearance(model, T_obj, scene)
         for obs, res in zip(scene.obstacles, report.obstacles, strict=True):
-            node = f"obstacles/{_node_name(obs.name)}"
-            pieces = [
-                (_apply(Tp, shape_mesh(s)[0]), shape_mesh(s)[1]) for s, Tp in obs.world_parts()
-            ]
-            if pieces:
-                V, F = merge_meshes(pieces)
-                parts.append(ViewPart(node, "shape", "obstacle", V, F, f"obstacle {obs.name}"))
+            parts.extend(_obstacle_parts(scene, obs))
             slack = "" if res.slack_m is None else f", slack {_mm(res.slack_m)}"
             detail = f"{res.status} ({res.decided_by}){slack}"
+            if res.obstacle_margin_m is not None:
+                detail += (
+                    f"; {_sensed_note(scene, obs.name)}: margins object {_mm(res.margin_m or 0.0)}"
+                    f" + obstacle {_mm(res.obstacle_margin_m)}"
+                )
             entries.append(ViewEntry(obs.name, "obstacle", detail))
             if res.normal is not None and res.point_object is not None:
                 n = np.asarray(res.normal, float)
