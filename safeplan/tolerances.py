@@ -159,6 +159,10 @@ class Tolerances:
         view_refine_frames: frames of lowest clearance around which a view searches
             the closest approach more finely.
         view_refine_steps: sub-steps of that finer search on each neighbouring segment.
+        view_visual_triangles: most triangles of a robot's visual meshes in one view;
+            more are merged by vertex clustering on a grid coarse enough (the Panda's
+            135k triangles would make the page 5 MB).
+        view_visual_cell_m: finest grid of that clustering, metres.
     """
 
     zero: float = 1e-12
@@ -249,6 +253,8 @@ class Tolerances:
     view_min_cone_deg: float = 4.0
     view_refine_frames: int = 3
     view_refine_steps: int = 12
+    view_visual_triangles: int = 40_000
+    view_visual_cell_m: float = 0.002
 
 
 TOL = Tolerances()

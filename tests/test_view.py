@@ -5,8 +5,8 @@ headless Chromium (skipped with a message where it is absent), check the page's 
 scene graph, step the animation to the last frame and look at a screenshot.
 
 Sizes measured (meshcat 0.3.2, whose bundled viewer is 853 kB of the page): the demo's
-plan view 1.19 MB, a MotionBenchMaker (Panda) plan view 1.06 MB, the demo scenario
-view with its scene 0.99 MB; the limit asserted is 2.5 MB.
+plan view 1.25 MB, a MotionBenchMaker (Panda) plan view with the Panda's visual meshes
+1.63 MB, the demo scenario view with its scene 0.99 MB; the limit asserted is 2.5 MB.
 """
 
 from __future__ import annotations
@@ -354,3 +354,29 @@ def test_sensed_obstacles_are_drawn_at_their_nominal_pose_with_their_swept_hull(
     assert main([*args, "--html", str(out)]) == 0
     text = html.unescape(out.read_text(encoding="utf-8"))
     assert "located by sensing: margins object" in text and "+ obstacle" in text
+
+
+def test_visual_meshes_are_drawn_within_the_triangle_budget(mbm_html):
+    from safeplan.tolerances import TOL
+
+    text = mbm_html.read_text(encoding="utf-8")
+    labels = _labels(text)
+    visual = [lab for lab in labels.values() if lab.endswith("(visual mesh)")]
+    assert len(visual) >= 8  # the Panda's links, hand and fingers
+    assert "visual meshes merged on a" in html.unescape(text)
+    n = int(re.search(r"\(([0-9]+) triangles\)", html.unescape(text)).group(1))
+    assert 0 < n <= TOL.view_visual_triangles
+
+
+def test_cluster_mesh_moves_no_vertex_beyond_its_cell():
+    import trimesh
+
+    from safeplan.view.model import cluster_mesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=5, radius=0.1)
+    V, F = cluster_mesh(sphere.vertices, sphere.faces, 0.01)
+    assert 0 < len(F) < len(sphere.faces) / 4
+    # every merged vertex lies within a cell's diagonal of the original surface
+    r = np.linalg.norm(V, axis=1)
+    assert np.all(np.abs(r - 0.1) <= np.sqrt(3) * 0.01)
+    assert F.min() >= 0 and F.max() < len(V)

@@ -38,6 +38,7 @@ __all__ = [
     "GeometryInfo",
     "JointInfo",
     "Kinematics",
+    "VisualInfo",
     "load_urdf",
 ]
 
@@ -93,6 +94,32 @@ class GeometryInfo:
 
 
 @dataclass(frozen=True, eq=False)
+class VisualInfo:
+    """One visual geometry of the robot (what the URDF's ``<visual>`` elements draw).
+
+    Attributes:
+        name: Pinocchio's geometry name.
+        link: name of the URDF link it belongs to.
+        joint: index of the joint that moves it (0 = fixed base).
+        T_joint_geometry: (4, 4) placement of the geometry frame in the joint frame.
+        shape: the geometry for a primitive (box, sphere, cylinder, ...), else None.
+        vertices: (n, 3) mesh vertices in the geometry frame, the URDF's scale applied
+            (None for a primitive).
+        triangles: (m, 3) vertex indices (None for a primitive).
+        rgba: (4,) the URDF material's colour.
+    """
+
+    name: str
+    link: str
+    joint: int
+    T_joint_geometry: np.ndarray
+    shape: Shape | None
+    vertices: np.ndarray | None
+    triangles: np.ndarray | None
+    rgba: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
 class FrameInfo:
     """A named frame (link, joint or fixed frame) of the model.
 
@@ -121,8 +148,10 @@ class Kinematics:
             (pairs on one joint are never listed: they cannot move relative to each other).
     """
 
-    def __init__(self, model, geom_model) -> None:
+    def __init__(self, model, geom_model, source: tuple | None = None) -> None:
         self._model = model
+        self._source = source  # (urdf, package dirs, locked joints): to load the visuals
+        self._visuals: tuple[tuple[VisualInfo, ...], str] | None = None
         self._data = model.createData()
         self.name = str(model.name)
         self.joints = _joint_infos(model, self._data)
@@ -146,6 +175,18 @@ class Kinematics:
     def dof(self) -> int:
         """Number of actuated joints (= configuration size)."""
         return len(self.joints)
+
+    def visuals(self) -> tuple[tuple[VisualInfo, ...], str]:
+        """The URDF's visual geometries, loaded on first use, and a note on what failed.
+
+        Returns:
+            ``(visuals, note)``: the visual geometries (empty when the URDF has none or
+            they cannot be loaded) and ``""`` or one line saying why some are missing.
+            The view draws them; nothing checks collisions with them.
+        """
+        if self._visuals is None:
+            self._visuals = _load_visuals(self._source)
+        return self._visuals
 
     def joint_placements(self, q: np.ndarray, out: np.ndarray) -> np.ndarray:
         """World transforms of every joint frame at configuration ``q``.
@@ -225,7 +266,77 @@ def load_urdf(
             pin.removeCollisionPairs(model, geom_model, str(srdf_path))
         except (RuntimeError, ValueError, OSError) as exc:
             raise PlanningError(f"cannot read robot SRDF {srdf_path}: {exc}") from exc
-    return Kinematics(model, geom_model)
+    return Kinematics(model, geom_model, (urdf_path, dirs, dict(locked_joints or {})))
+
+
+def _load_visuals(source: tuple | None) -> tuple[tuple[VisualInfo, ...], str]:
+    """The visual geometries of the URDF a :class:`Kinematics` was loaded from."""
+    if source is None:
+        return (), "no URDF to read visual geometry from"
+    urdf_path, dirs, locked = source
+    with _stderr_captured():
+        try:
+            model, vis = pin.buildModelsFromUrdf(
+                str(urdf_path), package_dirs=dirs, geometry_types=pin.GeometryType.VISUAL
+            )
+        except (RuntimeError, ValueError, OSError) as exc:
+            return (), f"visual meshes not loaded ({exc})"
+    if locked:
+        model, vis = _lock(model, vis, locked, urdf_path)
+    out = []
+    skipped = 0
+    for g in vis.geometryObjects:
+        geom = g.geometry
+        link = str(model.frames[g.parentFrame].name)
+        shape = None
+        V = F = None
+        try:
+            if hasattr(geom, "tri_indices") and hasattr(geom, "vertices"):
+                V = np.asarray(geom.vertices(), dtype=float).reshape(-1, 3)
+                # coal applied the URDF's scale when it loaded the mesh
+                n = int(geom.num_tris)
+                F = np.array(
+                    [[t[0], t[1], t[2]] for t in (geom.tri_indices(i) for i in range(n))],
+                    dtype=np.int64,
+                ).reshape(-1, 3)
+                if not len(V) or not len(F):
+                    skipped += 1
+                    continue
+            else:
+                shape = _primitive_shape(geom)
+                if shape is None:
+                    skipped += 1
+                    continue
+        except (InvalidInputError, RuntimeError, ValueError):
+            skipped += 1
+            continue
+        out.append(
+            VisualInfo(
+                name=str(g.name),
+                link=link,
+                joint=int(g.parentJoint),
+                T_joint_geometry=_readonly(g.placement.homogeneous),
+                shape=shape,
+                vertices=V,
+                triangles=F,
+                rgba=_readonly(g.meshColor),
+            )
+        )
+    note = f"{skipped} visual geometries of unsupported types not drawn" if skipped else ""
+    return tuple(out), note
+
+
+def _primitive_shape(geom) -> Shape | None:
+    """The geometry shape of a coal primitive, or None for another type."""
+    kind = type(geom).__name__
+    if hasattr(geom, "halfSide"):
+        hx, hy, hz = (2.0 * float(v) for v in geom.halfSide)
+        return Box((hx, hy, hz))
+    if kind == "Sphere":
+        return Sphere(float(geom.radius))
+    if kind in ("Cylinder", "Capsule", "Cone"):
+        return axial_shape(kind.lower(), float(geom.radius), 2.0 * float(geom.halfLength))
+    return None
 
 
 @contextlib.contextmanager
@@ -345,13 +456,9 @@ def _geometry_info(model, gobj) -> GeometryInfo:
     centroid = None
     shape: Shape
     try:
-        if hasattr(geom, "halfSide"):
-            hx, hy, hz = (2.0 * float(v) for v in geom.halfSide)
-            shape = Box((hx, hy, hz))
-        elif kind == "Sphere":
-            shape = Sphere(float(geom.radius))
-        elif kind in ("Cylinder", "Capsule", "Cone"):
-            shape = axial_shape(kind.lower(), float(geom.radius), 2.0 * float(geom.halfLength))
+        primitive = _primitive_shape(geom)
+        if primitive is not None:
+            shape = primitive
         elif hasattr(geom, "vertices") or hasattr(geom, "points"):
             raw = geom.vertices() if hasattr(geom, "vertices") else geom.points()
             points = np.asarray(raw, dtype=float).reshape(-1, 3)

@@ -17,7 +17,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from safeplan.adapters.pinocchio_ import FrameInfo, JointInfo, Kinematics, load_urdf
+from safeplan.adapters.pinocchio_ import (
+    FrameInfo,
+    JointInfo,
+    Kinematics,
+    VisualInfo,
+    load_urdf,
+)
 from safeplan.errors import InvalidInputError
 from safeplan.io.values import read_vector
 from safeplan.planning.bodies import Piece, shape_pieces
@@ -133,6 +139,14 @@ class RobotModel:
             locked_joints=files.locked_joints,
         )
         return cls(kin, source=f"builtin:{name}")
+
+    def visuals(self) -> tuple[tuple[VisualInfo, ...], str]:
+        """The URDF's visual geometries (loaded on first use) and a note on what is missing.
+
+        For drawing only (:mod:`safeplan.view`); collisions are checked on :attr:`pieces`.
+        See :meth:`safeplan.adapters.pinocchio_.Kinematics.visuals`.
+        """
+        return self._kin.visuals()
 
     @property
     def dof(self) -> int:

@@ -28,6 +28,7 @@ from safeplan.view.model import (
     ViewScene,
     arrow_mesh,
     ball_mesh,
+    cluster_mesh,
     cone_mesh,
     convex_mesh,
     disc_mesh,
@@ -183,6 +184,9 @@ def task_view(
         entries.append(ViewEntry(f"inflated ({inflated.mode})", "swept", f"{len(V)} hull vertices"))
 
     nodes: dict[str, int] = {}
+    visual_parts, visual_note = _visual_parts(robot, nodes)
+    # with visual meshes the collision geometry is drawn translucent over them
+    hull_kind = "robot_hull" if visual_parts else "robot"
     for lp in robot.pieces:
         body = _node_name(lp.body)
         node = f"robot/{body}"
@@ -190,8 +194,10 @@ def task_view(
         link_of[lp.name] = lp.body
         V, F = convex_mesh(lp.piece.vertices)
         parts.append(
-            ViewPart(node, _node_name(lp.name), "robot", _apply(lp.T_joint_piece, V), F, lp.body)
+            ViewPart(node, _node_name(lp.name), hull_kind, _apply(lp.T_joint_piece, V), F, lp.body)
         )
+    for node, V, F, label in visual_parts:
+        parts.append(ViewPart(node, f"visual_{len(parts)}", "visual", V, F, label))
     for node, joint in nodes.items():
         tracks[node] = J[:, joint]
         entries.append(ViewEntry(node.split("/", 1)[1], "robot"))
@@ -233,6 +239,8 @@ def task_view(
         notes.insert(0, "no path: the robot at the task's start")
     if opaque:
         notes.append(f"{opaque} opaque obstacle geometries (FCL-only) are not drawn")
+    if visual_note:
+        notes.append(visual_note)
     name = title or (f"safeplan view: {task.source}" if task.source else "safeplan view: task")
     animated = len(Q) > 1
     return ViewScene(
@@ -245,6 +253,46 @@ def task_view(
         notes=tuple(notes),
         closest_node=closest_node,
     )
+
+
+def _visual_parts(robot, nodes: dict[str, int]) -> tuple[list, str]:
+    """The robot's visual meshes as ``(node, V, F, label)`` in joint frames, and a note.
+
+    Registers the joint of every node it draws on in ``nodes``. Meshes are merged by
+    :func:`~safeplan.view.model.cluster_mesh` on the finest grid (from
+    ``TOL.view_visual_cell_m``, doubling) that keeps them within
+    ``TOL.view_visual_triangles``.
+    """
+    visuals, note = robot.visuals()
+    link_joint = {lp.link: (lp.body, lp.joint) for lp in robot.pieces}
+    raw = []
+    for v in visuals:
+        body, joint = link_joint.get(v.link, (v.link, v.joint))
+        if joint != v.joint:  # a link merged onto another joint: its own joint moves it
+            body = v.link
+        if v.shape is not None:
+            V, F = shape_mesh(v.shape)
+        else:
+            assert v.vertices is not None and v.triangles is not None
+            V, F = v.vertices, v.triangles
+        raw.append((f"robot/{_node_name(body)}", v.joint, v.T_joint_geometry, V, F, v.link))
+    total = sum(len(r[4]) for r in raw)
+    cell = TOL.view_visual_cell_m
+    meshes = [(r[3], r[4]) for r in raw]
+    while total > TOL.view_visual_triangles and cell < 1.0:
+        meshes = [cluster_mesh(V, F, cell) for V, F in ((r[3], r[4]) for r in raw)]
+        total = sum(len(F) for _, F in meshes)
+        cell *= 2.0
+    out = []
+    for (node, joint, T, _, _, link), (V, F) in zip(raw, meshes, strict=True):
+        if not len(F):
+            continue
+        nodes.setdefault(node, joint)
+        out.append((node, _apply(T, V), F, f"{link} (visual mesh)"))
+    if meshes is not None and cell > TOL.view_visual_cell_m:
+        simplified = f"visual meshes merged on a {1e3 * cell / 2:.0f} mm grid ({total} triangles)"
+        note = f"{note}; {simplified}" if note else simplified
+    return out, note
 
 
 def _obstacle_parts(scene, obs) -> list[ViewPart]:

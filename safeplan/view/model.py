@@ -284,6 +284,34 @@ def ball_mesh(centre: np.ndarray, radius: float, rings: int = 8) -> tuple[np.nda
     return V * radius + np.asarray(centre, float), np.array(F, dtype=np.int64)
 
 
+def cluster_mesh(V: np.ndarray, F: np.ndarray, cell_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A coarser mesh: vertices merged per grid cell of ``cell_m``, collapsed triangles dropped.
+
+    Vertex clustering: each vertex moves to the mean of the vertices in its cell, so no
+    point moves by more than a cell's diagonal. For drawing only (visual meshes).
+    """
+    V = np.asarray(V, float).reshape(-1, 3)
+    F = np.asarray(F, np.int64).reshape(-1, 3)
+    if not len(V) or not len(F):
+        return V, F
+    keys = np.floor(V / cell_m).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    W = np.zeros((len(counts), 3))
+    np.add.at(W, inverse, V)
+    W /= counts[:, None]
+    G = inverse[F]
+    keep = (G[:, 0] != G[:, 1]) & (G[:, 1] != G[:, 2]) & (G[:, 0] != G[:, 2])
+    G = G[keep]
+    if len(G):
+        _, first = np.unique(np.sort(G, axis=1), axis=0, return_index=True)
+        G = G[np.sort(first)]
+    used = np.unique(G)
+    remap = np.full(len(W), -1, dtype=np.int64)
+    remap[used] = np.arange(len(used))
+    return W[used], remap[G]
+
+
 def merge_meshes(meshes) -> tuple[np.ndarray, np.ndarray]:
     """Several ``(V, F)`` meshes as one (shells kept)."""
     Vs, Fs, offset = [], [], 0

@@ -41,6 +41,7 @@ PALETTE: dict[str, Colour] = {
     "obstacle": Colour(0x9AA3A8, 1.0, "obstacle"),
     "robot": Colour(0xC9D3DE, 1.0, "robot link (collision geometry)"),
     "visual": Colour(0xB7C2CF, 1.0, "robot link (visual mesh)"),
+    "robot_hull": Colour(0x6C8EBF, 0.22, "robot link collision geometry (what is checked)"),
     "contact": Colour(0x1E9E4A, 1.0, "sensed contact: point, normal, error bound"),
     "separation": Colour(0x8A3FC7, 1.0, "separating direction (directional test)"),
     "closest": Colour(0xE0245E, 1.0, "closest approach along the path"),
