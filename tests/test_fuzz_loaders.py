@@ -231,9 +231,9 @@ def mesh_bytes(draw) -> tuple[str, bytes]:
         original = draw(st.sampled_from(MESHES))
         return original.suffix, mutate_bytes(draw, original.read_bytes())
     if kind == "stl":
-        tri = _TETRA_FACES * draw(
-            st.sampled_from([1.0, 0.0, -1.0, 1e-9, 1e6, 1e38, np.inf, np.nan])
-        )
+        scale = draw(st.sampled_from([1.0, 0.0, -1.0, 1e-9, 1e6, 1e38, np.inf, np.nan]))
+        with np.errstate(all="ignore"):  # inf * 0 is meant: a NaN vertex
+            tri = _TETRA_FACES * scale
         tri = np.concatenate([tri] * draw(st.sampled_from([1, 2])))
         count = draw(st.sampled_from([None, 0, 1, 5, 2**32 - 1]))
         with np.errstate(all="ignore"):
