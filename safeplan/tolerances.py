@@ -28,6 +28,9 @@ class Tolerances:
         nominal_iters: iteration cap of the nonlinear least-squares refinement.
         vertex_round: decimals kept when deduplicating polytope vertices.
         max_vertex_rows: above this many rows, vertices are not enumerated (LPs instead).
+        lp_full_rows: above this many rows, the polytope's LPs are solved by row
+            generation on a working set of rows (``adapters.highs_.RowGenerationLP``:
+            the same optimum, HiGHS holding a few thousand rows instead of millions).
         rotation: deviation of ``R^T R`` from identity accepted in a given rotation matrix.
         enclosure_round: relative pad for floating-point rounding of the guaranteed walls.
         enclosure_floor: smallest relative trust-region half-width.
@@ -78,13 +81,18 @@ class Tolerances:
         max_name_chars: longest feature name (names appear in messages).
         max_swept_object_vertices: hull vertices of the object above which its swept
             hull is built from a containing polytope of half as many supporting planes
-            (``margins.directional.circumscribed_vertices``; conservative, 0.16 % of the
+            (``geometry.circumscribe.circumscribed_vertices``; conservative, 0.16 % of the
             radius looser on a sphere): the swept cloud has one point per object vertex
             and pose-polytope vertex.
+        max_grown_vertices: hull vertices of a mesh above which ``Mesh.grown`` (the
+            padding inflation) first replaces the hull by a containing polytope, as for
+            ``max_swept_object_vertices``: each vertex carries 42 points of the pad ball.
         max_mesh_vertices: most vertices of one mesh.
         max_file_bytes: largest input file.
         max_nesting: deepest nesting of lists and mappings in an input document.
-        max_document_nodes: most values (after YAML aliases) in one input document.
+        max_document_nodes: most values (after YAML aliases) in one input document:
+            ``max_features`` features of up to 50 values each (a box-contact feature
+            has about 25).
         tilt_bound_warn_rad: tilt bound above which a warning asks whether degrees were meant.
         decomposition_time_s: wall-clock limit of one convex decomposition (coacd, in a
             child process); past it the mesh's convex hull is used.
@@ -178,6 +186,7 @@ class Tolerances:
     nominal_iters: int = 30
     vertex_round: int = 10
     max_vertex_rows: int = 20000
+    lp_full_rows: int = 5000
     rotation: float = 1e-6
     enclosure_round: float = 1e-12
     enclosure_floor: float = 1e-12
@@ -215,10 +224,11 @@ class Tolerances:
     max_scene_parts: int = 10_000
     max_name_chars: int = 200
     max_swept_object_vertices: int = 8000
+    max_grown_vertices: int = 100_000
     max_mesh_vertices: int = 1_000_000
     max_file_bytes: int = 100_000_000
     max_nesting: int = 100
-    max_document_nodes: int = 1_000_000
+    max_document_nodes: int = 5_000_000
     tilt_bound_warn_rad: float = 0.35
     decomposition_time_s: float = 10.0
     decomposition_memory_bytes: int = 2**30

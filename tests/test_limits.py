@@ -134,9 +134,7 @@ def _inline_mesh_scene(vertices, triangles) -> dict:
 def test_inline_mesh_vertex_count(tmp_path, monkeypatch):
     import safeplan.io.moveit as scene_module
 
-    # at the real limit the document itself (3 values a vertex) passes TOL.max_document_nodes
-    # first, which refuses it too; the mesh's own limit is checked here at a small value
-    assert 3 * TOL.max_mesh_vertices > TOL.max_document_nodes
+    # the mesh's own limit is checked here at a small value (the real one: below)
     monkeypatch.setattr(scene_module, "TOL", replace(TOL, max_mesh_vertices=1000))
     f = _write(tmp_path / "mesh.json", _inline_mesh_scene([0] * 1001, []))
     _refused(load_scene, f, r'field "vertices": 1001 vertices; at most 1000', 5 * MB)
@@ -144,10 +142,27 @@ def test_inline_mesh_vertex_count(tmp_path, monkeypatch):
     _refused(load_scene, f, r'field "triangles": 2001 triangles; at most 2000', 5 * MB)
 
 
-def test_inline_mesh_at_the_real_limit_is_refused_by_the_document_limit(tmp_path):
+def test_inline_mesh_at_the_real_limit_is_refused(tmp_path):
     n = TOL.max_mesh_vertices + 1
     f = _write(tmp_path / "mesh.json", _inline_mesh_scene([[0, 0, 0]] * n, []))
-    _refused(load_scene, f, rf"more than {TOL.max_document_nodes} values", 400 * MB)
+    limit = rf"(more than {TOL.max_document_nodes} values|{n} vertices; at most)"
+    _refused(load_scene, f, limit, 600 * MB)
+
+
+def test_max_features_fit_the_document_limit(tmp_path):
+    # a scenario of TOL.max_features contact features (the most it may hold) is a
+    # document within TOL.max_document_nodes: the two limits agree
+    feature = {
+        "kind": "face",
+        "model": {"normal": [0.0, 1.0, 0.0], "offset": 0.04},
+        "point": [0.01, 0.038, 0.009],
+        "normal": [-0.03, 0.999, 0.018],
+        "bounds": {"offset": 0.001, "tilt": 0.0087},
+    }
+    doc = {"space": "se3", "object": {"box": {"size": [0.1, 0.1, 0.1]}}}
+    doc["features"] = [feature] * TOL.max_features
+    f = _write(tmp_path / "many.json", doc)
+    assert len(read_document(f)["features"]) == TOL.max_features
 
 
 def _binary_stl(triangles: np.ndarray) -> bytes:
@@ -412,7 +427,7 @@ COVERAGE = {
     "max_features": (test_scenario_feature_count,),
     "max_mesh_vertices": (
         test_inline_mesh_vertex_count,
-        test_inline_mesh_at_the_real_limit_is_refused_by_the_document_limit,
+        test_inline_mesh_at_the_real_limit_is_refused,
         test_mesh_file_vertex_count_at_a_small_limit,
         test_mesh_file_vertex_count_is_refused_before_loading,
     ),
@@ -420,7 +435,8 @@ COVERAGE = {
     # also test_loaders_strict.py: the YAML alias bomb in bounded memory, the JSON count
     "max_document_nodes": (
         test_json_values_are_counted_before_parsing,
-        test_inline_mesh_at_the_real_limit_is_refused_by_the_document_limit,
+        test_inline_mesh_at_the_real_limit_is_refused,
+        test_max_features_fit_the_document_limit,
     ),
     "max_demo_samples": (test_demo_sample_count,),
     **{name: (test_range_limit,) for name in RANGES},

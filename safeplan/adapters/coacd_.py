@@ -17,7 +17,7 @@ import numpy as np
 
 from safeplan.tolerances import TOL
 
-__all__ = ["SETTINGS", "decompose", "is_installed"]
+__all__ = ["SETTINGS", "decompose", "is_installed", "version"]
 
 #: coacd's settings: its defaults, spelled out (they are part of a cached answer)
 SETTINGS = {"threshold": 0.05, "preprocess_mode": "auto", "max_ch_vertex": 256, "seed": 0}
@@ -29,6 +29,17 @@ def is_installed() -> bool:
         return importlib.util.find_spec("coacd") is not None
     except (ValueError, ImportError):
         return False
+
+
+def version() -> str:
+    """Coacd's installed version (from its package metadata; ``"unknown"`` if absent)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("coacd")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def _solid(points: np.ndarray) -> bool:

@@ -29,6 +29,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from safeplan.tolerances import TOL
+
 __all__ = [
     "CIRCLE_SIDES",
     "GROW_POINTS",
@@ -36,6 +38,7 @@ __all__ = [
     "circle_excess",
     "circumscribed_ball",
     "circumscribed_polygon",
+    "circumscribed_vertices",
     "fibonacci_sphere",
 ]
 
@@ -96,3 +99,65 @@ def circumscribed_ball(points: int = SPHERE_POINTS) -> np.ndarray:
     pts = pts / inradius
     pts.setflags(write=False)
     return pts
+
+
+# rows of a points x directions product held at once (bounds memory, not results)
+_CLOUD_CHUNK = 400_000
+
+
+def _hull_points(P: np.ndarray) -> np.ndarray:
+    """Vertices of the hull of ``P`` (all unique points when the hull is flat)."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        return P[ConvexHull(P).vertices]
+    except (QhullError, ValueError):
+        return np.unique(P, axis=0)
+
+
+def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
+    """Vertices of a convex polytope that contains the hull of ``points``, with few vertices.
+
+    The intersection of about ``k`` supporting half-spaces of the hull: its ``k / 2``
+    largest facets (coplanar triangles merged), which keep a part's flat faces, edges
+    and corners exact, and ``k / 2`` planes ``u . x <= h(u)`` with normals spread over
+    the sphere (:func:`fibonacci_sphere`) and offsets the points' supports, which
+    bound the curved rest (there the polytope reaches past the hull by a second-order
+    amount in the spacing of the normals: measured 0.16 % of the radius of a
+    164k-vertex sphere at ``k = 4000``, nothing on boxes and faceted cylinders). Every
+    plane supports the hull, so the intersection contains it; offsets are pushed out by
+    a rounding allowance. The hull's own vertices are returned when they are fewer.
+
+    Args:
+        points: (n, 3) points whose hull has volume.
+        k: number of half-spaces (at least 8).
+    """
+    from scipy.spatial import ConvexHull, HalfspaceIntersection
+
+    k = max(int(k), 8)
+    centre = points.mean(axis=0)
+    scale = max(float(np.max(np.abs(points - centre))), 1.0)
+    hull = ConvexHull(points)
+    P = hull.points[hull.vertices]
+    # facets: merge coplanar triangles, keep the largest planes
+    eq = hull.equations  # rows (n, c): n . x + c <= 0 inside, n unit
+    tri = hull.points[hull.simplices]
+    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    key = np.round(np.hstack([eq[:, :3], eq[:, 3:] / scale]), 7)
+    _, group = np.unique(key, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    total = np.bincount(group, weights=area)
+    first = np.full(total.shape[0], -1)
+    first[group[::-1]] = np.arange(len(group))[::-1]
+    best = np.argsort(-total, kind="stable")[: k // 2]
+    N_f = eq[first[best], :3]
+    N = np.vstack([N_f, fibonacci_sphere(k - len(best))])
+    # supports along every normal (the facets' too: exact, not the rounded planes), in
+    # blocks of directions so that a 164k-vertex hull never needs a points x normals matrix
+    step = max(1, _CLOUD_CHUNK // len(P))
+    h = np.concatenate([np.max(P @ N[i : i + step].T, axis=0) for i in range(0, len(N), step)])
+    h = h + TOL.lp_feasibility * scale  # rounding must not cut the hull
+    # qhull's convention: rows [A | -b] for A x <= b
+    hs = HalfspaceIntersection(np.hstack([N, -h[:, None]]), centre)
+    out = _hull_points(hs.intersections)
+    return out if len(out) < len(P) else P

@@ -25,7 +25,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, MissingExtraError
-from safeplan.geometry.circumscribe import GROW_POINTS, circumscribed_ball
+from safeplan.geometry.circumscribe import (
+    GROW_POINTS,
+    circumscribed_ball,
+    circumscribed_vertices,
+)
 from safeplan.geometry.primitives import Shape, _as_directions, _out
 from safeplan.io.files import is_file
 from safeplan.io.values import SCALE, at_field, check_count, read_vector
@@ -175,15 +179,21 @@ def _cover_triangles(pieces: list[np.ndarray], tris: np.ndarray) -> list[np.ndar
     """Grow convex pieces so that every mesh triangle (k, 3, 3) lies inside one of them.
 
     Decomposition libraries return pieces that miss the surface by micrometres; each
-    triangle not inside a piece joins the piece it sticks out of least.
+    triangle not inside a piece joins the piece it sticks out of least. A triangle's
+    excess over a piece is the largest excess of its corners over the piece's facet
+    planes, computed in blocks of corners (memory: pieces x triangles, never corners
+    x facets of a whole mesh).
     """
     from scipy.spatial import ConvexHull
 
+    corners = tris.reshape(-1, 3)
     worst = np.empty((len(pieces), len(tris)))
     for i, p in enumerate(pieces):
         eq = ConvexHull(p).equations
-        v = tris.reshape(-1, 3) @ eq[:, :3].T + eq[:, 3]
-        worst[i] = np.max(v.reshape(len(tris), 3 * len(eq)), axis=1)
+        step = 3 * max(1, _PAIR_CHUNK // (3 * len(eq)))
+        for j in range(0, corners.shape[0], step):
+            v = np.max(corners[j : j + step] @ eq[:, :3].T + eq[:, 3], axis=1)
+            worst[i, j // 3 : (j + v.size) // 3] = np.max(v.reshape(-1, 3), axis=1)
     owner = np.argmin(worst, axis=0)
     out = []
     for i, p in enumerate(pieces):
@@ -199,24 +209,52 @@ _DECOMPOSITIONS: dict[str, tuple[np.ndarray, ...] | None] = {}
 def _decompose(vertices: np.ndarray, faces: np.ndarray, what: str) -> tuple[np.ndarray, ...] | None:
     """The convex pieces (each (k, 3) vertices) coacd finds for a mesh, or None.
 
-    coacd runs in a bounded child process (:func:`safeplan.adapters.coacd_.decompose`).
+    coacd runs in a bounded child process (:func:`safeplan.adapters.coacd_.decompose`)
+    while a progress line on stderr names the mesh and, when done, the time taken.
     None when coacd is not installed, or with a :class:`~safeplan.errors.SafeplanWarning`
     when it did not finish; the caller then uses the hull. Results are cached by
-    content within the process.
+    content (vertices, faces, coacd's settings and version) within the process and on
+    disk (:mod:`safeplan.geometry.decomp_cache`: a second run costs no decomposition);
+    failures are not cached.
     """
-    import hashlib
+    import time
 
     from safeplan.adapters import coacd_
+    from safeplan.geometry import decomp_cache
 
     if not coacd_.is_installed():
         return None
-    V = np.ascontiguousarray(vertices, dtype=float)
-    F = np.ascontiguousarray(faces, dtype=np.int64)
-    digest = hashlib.sha256(V.tobytes() + b"|" + F.tobytes() + repr(coacd_.SETTINGS).encode())
-    key = digest.hexdigest()
-    if key not in _DECOMPOSITIONS:
-        _DECOMPOSITIONS[key] = coacd_.decompose(V, F, what)
-    return _DECOMPOSITIONS[key]
+    settings = f"coacd {coacd_.version()} {coacd_.SETTINGS!r}"
+    key = decomp_cache.decomposition_key(vertices, faces, settings)
+    if key in _DECOMPOSITIONS:
+        return _DECOMPOSITIONS[key]
+    pieces = decomp_cache.load_pieces(key)
+    if pieces is None:
+        V = np.ascontiguousarray(vertices, dtype=float)
+        F = np.ascontiguousarray(faces, dtype=np.int64)
+        _progress(f"decomposing {what} ({len(F):,} triangles) with coacd ...")
+        t0 = time.perf_counter()
+        pieces = coacd_.decompose(V, F, what)
+        dt = time.perf_counter() - t0
+        _progress(f" done in {dt:.1f} s\n" if pieces else f" no pieces after {dt:.1f} s\n")
+        if pieces:
+            decomp_cache.store_pieces(key, pieces)
+    _DECOMPOSITIONS[key] = pieces
+    return pieces
+
+
+def _progress(text: str) -> None:
+    """Write ``text`` to stderr at once (a long decomposition is not silent)."""
+    import sys
+
+    stream = sys.stderr
+    if stream is None:
+        return
+    try:
+        stream.write(text)
+        stream.flush()
+    except (OSError, ValueError):
+        pass  # a closed stderr: the progress line is not worth an error
 
 
 # most point-facet pairs held in memory at once by the distance queries
@@ -453,8 +491,18 @@ class Mesh(Shape):
         return self._facet_index.distances(P)
 
     def grown(self, pad_m: float) -> Mesh:
-        """Convex mesh containing the hull grown by ``pad_m``."""
-        return Mesh.from_points(minkowski_ball(self.hull_vertices(), pad_m), source=self.source)
+        """Convex mesh containing the hull grown by ``pad_m``.
+
+        A hull of more than ``TOL.max_grown_vertices`` vertices is first replaced by a
+        containing polytope with fewer vertices
+        (:func:`~safeplan.geometry.circumscribe.circumscribed_vertices`): every hull
+        vertex would otherwise carry ``GROW_POINTS`` points (42 million for a
+        million-vertex scan).
+        """
+        H = self.hull_vertices()
+        if H.shape[0] > TOL.max_grown_vertices:
+            H = circumscribed_vertices(H, TOL.max_swept_object_vertices // 2)
+        return Mesh.from_points(minkowski_ball(H, pad_m), source=self.source)
 
     @cached_property
     def is_convex(self) -> bool:

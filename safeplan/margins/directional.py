@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from safeplan.errors import InvalidInputError, UnboundedError
+from safeplan.geometry.circumscribe import _hull_points, circumscribed_vertices
 from safeplan.geometry.shapes import Mesh, Shape
 from safeplan.io.values import read_rotation
 from safeplan.tolerances import TOL
@@ -52,6 +53,7 @@ __all__ = [
     "MarginModel",
     "MarginReport",
     "Padding",
+    "circumscribed_vertices",
     "describe_pose_direction",
     "fibonacci_directions",
     "margin",
@@ -351,16 +353,16 @@ class MarginModel:
                     V[:, 3:] = 0.0  # rotations about the origin map the shape onto itself
                 w_max = float(np.max(np.linalg.norm(V[:, 3:], axis=1)))
                 rem = 0.5 * shape.radius_m * w_max**2
-                r = shape.hull_vertices()
-                if r.shape[0] > TOL.max_swept_object_vertices:
-                    # a containing polytope with fewer vertices: the swept hull of every
-                    # hull vertex at every polytope vertex would cost nq * nv points
-                    r = circumscribed_vertices(r, TOL.max_swept_object_vertices // 2)
-                pts = _swept_cloud_hull(r @ R.T, V)
+                pts = _swept_cloud_hull(_containing_points(shape) @ R.T, V)
                 return cls(shape, polytope, R, "vertices", w_max, rem, V, pts, n_free)
         w_max = 0.0 if shape.rotation_invariant else _w_bound(polytope)
         rem = 0.5 * shape.radius_m * w_max**2
         return cls(shape, polytope, R, "lp", w_max, rem, None, None, n_free)
+
+    @cached_property
+    def _object_points(self) -> np.ndarray:
+        """(q, 3) object-frame points whose hull contains the shape (LP method)."""
+        return _containing_points(self.shape)
 
     # ------------------------------------------------------------------ queries
     def nominal_support(self, directions: ArrayLike) -> np.ndarray:
@@ -375,7 +377,7 @@ class MarginModel:
             return _linear_support_lp(self.polytope, np.zeros((1, 3)), D, rotations=False)
         if self.method == "lp":
             return _linear_support_lp(
-                self.polytope, self.shape.hull_vertices() @ self.R_nominal.T, D
+                self.polytope, self._object_points @ self.R_nominal.T, D
             ) - self.nominal_support(D)
         V, swept = self.vertex_data()
         if isinstance(self.shape, Mesh):
@@ -444,6 +446,20 @@ def _rotation(R_nominal: ArrayLike | None) -> np.ndarray:
     return read_rotation(R_nominal, "R_nominal")
 
 
+def _containing_points(shape: Shape) -> np.ndarray:
+    """(q, 3) points whose hull contains the shape: its hull vertices, or fewer.
+
+    Above ``TOL.max_swept_object_vertices`` hull vertices, the vertices of a containing
+    polytope of half as many supporting planes (:func:`circumscribed_vertices`): the
+    swept cloud has one point per object point and polytope vertex, the LP method one
+    LP per point and direction. Conservative (the polytope contains the hull).
+    """
+    r = shape.hull_vertices()
+    if r.shape[0] > TOL.max_swept_object_vertices:
+        r = circumscribed_vertices(r, TOL.max_swept_object_vertices // 2)
+    return r
+
+
 def _abs_extents(polytope: PosePolytope) -> np.ndarray:
     """(6,) largest ``|x_i|`` over the polytope per chart axis."""
     E = np.vstack([np.eye(6), -np.eye(6)])
@@ -466,64 +482,6 @@ def _support_of_points(P: np.ndarray, D: np.ndarray) -> np.ndarray:
     for i in range(0, D.shape[0], step):
         out[i : i + step] = np.max(D[i : i + step] @ P.T, axis=1)
     return out
-
-
-def _hull_points(P: np.ndarray) -> np.ndarray:
-    """Vertices of the hull of ``P`` (all unique points when the hull is flat)."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        return P[ConvexHull(P).vertices]
-    except (QhullError, ValueError):
-        return np.unique(P, axis=0)
-
-
-def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
-    """Vertices of a convex polytope that contains the hull of ``points``, with few vertices.
-
-    The intersection of about ``k`` supporting half-spaces of the hull: its ``k / 2``
-    largest facets (coplanar triangles merged), which keep a part's flat faces, edges
-    and corners exact, and ``k / 2`` planes ``u . x <= h(u)`` with normals spread over
-    the sphere (:func:`fibonacci_directions`) and offsets the points' supports, which
-    bound the curved rest (there the polytope reaches past the hull by a second-order
-    amount in the spacing of the normals: measured 0.16 % of the radius of a
-    164k-vertex sphere at ``k = 4000``, nothing on boxes and faceted cylinders). Every
-    plane supports the hull, so the intersection contains it; offsets are pushed out by
-    a rounding allowance. The hull's own vertices are returned when they are fewer.
-
-    Args:
-        points: (n, 3) points whose hull has volume.
-        k: number of half-spaces (at least 8).
-    """
-    from scipy.spatial import ConvexHull, HalfspaceIntersection
-
-    k = max(int(k), 8)
-    centre = points.mean(axis=0)
-    scale = max(float(np.max(np.abs(points - centre))), 1.0)
-    hull = ConvexHull(points)
-    P = hull.points[hull.vertices]
-    # facets: merge coplanar triangles, keep the largest planes
-    eq = hull.equations  # rows (n, c): n . x + c <= 0 inside, n unit
-    tri = hull.points[hull.simplices]
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    key = np.round(np.hstack([eq[:, :3], eq[:, 3:] / scale]), 7)
-    _, group = np.unique(key, axis=0, return_inverse=True)
-    group = group.reshape(-1)
-    total = np.bincount(group, weights=area)
-    first = np.full(total.shape[0], -1)
-    first[group[::-1]] = np.arange(len(group))[::-1]
-    best = np.argsort(-total, kind="stable")[: k // 2]
-    N_f = eq[first[best], :3]
-    N = np.vstack([N_f, fibonacci_directions(k - len(best))])
-    # supports along every normal (the facets' too: exact, not the rounded planes), in
-    # blocks of directions so that a 164k-vertex hull never needs a points x normals matrix
-    step = max(1, _CLOUD_CHUNK // len(P))
-    h = np.concatenate([np.max(P @ N[i : i + step].T, axis=0) for i in range(0, len(N), step)])
-    h = h + TOL.lp_feasibility * scale  # rounding must not cut the hull
-    # qhull's convention: rows [A | -b] for A x <= b
-    hs = HalfspaceIntersection(np.hstack([N, -h[:, None]]), centre)
-    out = _hull_points(hs.intersections)
-    return out if len(out) < len(P) else P
 
 
 def _swept_cloud_hull(r: np.ndarray, V: np.ndarray) -> np.ndarray:
@@ -574,6 +532,12 @@ def _linear_support_lp(
             ) from exc
         return s + np.max(D @ r.T, axis=1)
     nq = r.shape[0]
+    step = max(1, _CLOUD_CHUNK // nq)
+    if D.shape[0] > step:
+        # blocks of directions: the (nd, nq, 6) objectives stay within _CLOUD_CHUNK rows
+        return np.concatenate(
+            [_linear_support_lp(polytope, r, D[i : i + step]) for i in range(0, len(D), step)]
+        )
     rot = np.cross(r[None, :, :], D[:, None, :])  # (nd, nq, 3): r_q x d
     base = D @ r.T  # (nd, nq)
     C_all = np.concatenate([np.repeat(D[:, None, :], nq, axis=1), rot], axis=2)

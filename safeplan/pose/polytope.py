@@ -210,8 +210,11 @@ class PosePolytope:
         if self.m == 0:
             object.__setattr__(self, "_two_sided_free", True)
             return np.eye(self.n)
-        # full V is needed for the null space; a full U (m x m) is not
-        _, s, Vt = np.linalg.svd(self.A, full_matrices=self.m < self.n)
+        # full V is needed for the null space, U is not: a tall A is first reduced to
+        # the (n, n) factor R of A = QR (same singular values and right vectors), so
+        # memory stays one copy of A however many rows there are
+        M = np.linalg.qr(self.A, mode="r") if self.m > self.n else self.A
+        _, s, Vt = np.linalg.svd(M, full_matrices=self.m < self.n)
         smax = s[0] if s.size else 0.0
         rank = int(np.sum(s > TOL.null_space * max(smax, 1.0)))
         if rank < self.n:
@@ -234,8 +237,8 @@ class PosePolytope:
     def _paired_rows(self) -> bool:
         """True when every row ``a`` has a row ``-a`` (so the recession cone is the null space)."""
         key = np.round(self.A / np.linalg.norm(self.A, axis=1, keepdims=True), 9)
-        rows = {tuple(r) for r in key}
-        return all(tuple(-r + 0.0) in rows for r in key)
+        # rows compared as byte strings (sorted, not hashed as Python tuples: linear memory)
+        return bool(np.all(np.isin(_row_bytes(-key), _row_bytes(key))))
 
     @property
     def bounded(self) -> bool:
@@ -244,15 +247,15 @@ class PosePolytope:
 
     @cached_property
     def _lp(self):
-        from safeplan.adapters.highs_ import ReusableLP
+        from safeplan.adapters.highs_ import new_lp
 
-        return ReusableLP(self.A, self.b)
+        return new_lp(self.A, self.b)
 
     @cached_property
     def _recession_lp(self):
-        from safeplan.adapters.highs_ import ReusableLP
+        from safeplan.adapters.highs_ import new_lp
 
-        return ReusableLP(self.A, np.zeros(self.m), -np.ones(self.n), np.ones(self.n))
+        return new_lp(self.A, np.zeros(self.m), -np.ones(self.n), np.ones(self.n))
 
     @cached_property
     def chebyshev(self) -> tuple[np.ndarray, float]:
@@ -261,7 +264,7 @@ class PosePolytope:
         Raises:
             InconsistentDataError: the polytope is empty.
         """
-        from safeplan.adapters.highs_ import ReusableLP
+        from safeplan.adapters.highs_ import new_lp
 
         norms = np.linalg.norm(self.A, axis=1)
         scale = max(float(np.max(np.abs(self.b))) if self.m else 1.0, TOL.tiny)
@@ -270,7 +273,7 @@ class PosePolytope:
         upper = np.full(self.n + 1, np.inf)
         upper[-1] = 1e3 * scale
         lower = np.full(self.n + 1, -np.inf)
-        lp = ReusableLP(A, self.b, lower, upper)
+        lp = new_lp(A, self.b, lower, upper)
         c = np.zeros(self.n + 1)
         c[-1] = 1.0
         ans = lp.maximize(c)
@@ -488,6 +491,12 @@ class PosePolytope:
         if not np.isfinite(self._max_one(c)):
             raise UnboundedError(f"unbounded along {c.tolist()}", self.free_directions)
         return self._lp.maximize(c).x
+
+
+def _row_bytes(K: np.ndarray) -> np.ndarray:
+    """(m,) the rows of ``K`` (m, n) as opaque byte strings (``-0.0`` made ``0.0`` first)."""
+    K = np.ascontiguousarray(K + 0.0)
+    return K.view(np.dtype((np.void, K.itemsize * K.shape[1]))).reshape(-1)
 
 
 def _qhull_vertices(A: np.ndarray, b: np.ndarray, interior: np.ndarray) -> np.ndarray | None:
