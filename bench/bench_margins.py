@@ -6,11 +6,26 @@ Margins along 1,000 directions of a 1,000-vertex mesh, by the batched vertex met
 in the same run; plus the swept-hull construction time.
 
     python bench/bench_margins.py [--loop-directions 3]
+    python bench/bench_margins.py --large-mesh 1000000   # issue 13 s.3
+    python bench/bench_margins.py --decomp-cache         # issue 13 s.3
+
+``--large-mesh N``: a convex mesh of N vertices, every one on its hull (the worst
+case: no vertex is dropped by taking the hull), in a fresh child process: hull,
+margin model, margins along 1,006 directions, padding and both inflations, each
+with its time and its peak RSS above the stage's start against the vertex array.
+``--decomp-cache``: ``Mesh.convex_pieces()`` of a non-convex mesh in two fresh
+processes sharing one empty cache folder: the first runs coacd, the second reads
+the on-disk entry (safeplan/geometry/decomp_cache.py); the ratio of the two.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -51,8 +66,105 @@ def linprog_margin(P, r: np.ndarray, d: np.ndarray, h_nom: float) -> float:
     return best - h_nom
 
 
+def _stage_meter():
+    """``stage(name, fn)`` timing ``fn`` and its peak RSS above its start (Linux VmHWM)."""
+    page = os.sysconf("SC_PAGE_SIZE")
+    stages: dict = {}
+
+    def stage(name, fn):
+        with open("/proc/self/clear_refs", "w") as fh:
+            fh.write("5")  # the peak RSS restarts from the current RSS
+        with open("/proc/self/statm") as fh:
+            start = int(fh.read().split()[1]) * page
+        t0 = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - t0
+        with open("/proc/self/status") as fh:
+            hwm = next(int(x.split()[1]) * 1024 for x in fh if x.startswith("VmHWM"))
+        stages[name] = {"s": dt, "peak": hwm - start}
+        return out
+
+    return stage, stages
+
+
+def large_mesh_child(n: int) -> dict:
+    from safeplan.margins import inflate
+
+    stage, stages = _stage_meter()
+    scen = load_scenario(ROOT / "tests" / "data" / "margins" / "box_scenario.json")
+    bounds = compute_pose_bounds(scen, chart="local")
+    P, R = bounds.polytope, bounds.nominal.rotation
+    pts = fibonacci_directions(n) * np.array([0.06, 0.04, 0.025])
+    mesh = stage("hull (Mesh.from_points)", lambda: Mesh.from_points(pts, source="ellipsoid"))
+    model = stage("MarginModel.build", lambda: MarginModel.build(P, mesh, R))
+    D = np.vstack([np.eye(3), -np.eye(3), fibonacci_directions(1000)])
+    stage("margins, 1006 directions", lambda: model.margin(D))
+    stage("padding (exact)", lambda: model.padding)
+    stage("inflate padding", lambda: inflate(model, "padding"))
+    stage("inflate swept", lambda: inflate(model, "swept"))
+    return {"vertices": n, "vertex_bytes": int(pts.nbytes), "stages": stages}
+
+
+def _l_plate() -> Mesh:
+    """A non-convex mesh: an L-shaped plate (coacd splits it into a few pieces)."""
+    xy = np.array([(0, 0), (0.1, 0), (0.1, 0.01), (0.01, 0.01), (0.01, 0.1), (0, 0.1)])
+    V = np.vstack([np.c_[xy, np.zeros(6)], np.c_[xy, np.full(6, 0.01)]])
+    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
+    F = [t[::-1] for t in cap] + [tuple(i + 6 for i in t) for t in cap]
+    for i in range(6):
+        j = (i + 1) % 6
+        F += [(i, j, j + 6), (i, j + 6, i + 6)]
+    return Mesh(V, np.array(F), source="L plate")
+
+
+def decomp_child() -> dict:
+    mesh = _l_plate()
+    _ = mesh.is_convex  # imports (trimesh, qhull) are not part of a decomposition
+    t0 = time.perf_counter()
+    pieces = mesh.convex_pieces()
+    return {"s": time.perf_counter() - t0, "pieces": len(pieces)}
+
+
+def _child(args: list[str], env: dict | None = None) -> dict:
+    proc = subprocess.run(
+        [sys.executable, __file__, *args], capture_output=True, text=True, check=True, env=env
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def bench_large_mesh(n: int) -> None:
+    r = _child(["--large-mesh-child", str(n)])
+    print(f"## Mesh of {n:,} vertices, all on the hull (one fresh process)")
+    print()
+    print("| stage | time | peak above start | peak / vertex array |")
+    print("|---|---:|---:|---:|")
+    for name, st in r["stages"].items():
+        print(
+            f"| {name} | {st['s']:.2f} s | {st['peak'] / 1e6:.0f} MB "
+            f"| {st['peak'] / r['vertex_bytes']:.1f}x |"
+        )
+    print()
+    print(f"vertex array: {r['vertex_bytes'] / 1e6:.0f} MB ({n:,} x 3 float64)")
+
+
+def bench_decomp_cache() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SAFEPLAN_CACHE_DIR": tmp}
+        first = _child(["--decomp-child"], env)
+        second = _child(["--decomp-child"], env)
+    print(
+        f"convex_pieces() of a non-convex mesh ({first['pieces']} pieces): first run "
+        f"(coacd) {first['s']:.2f} s, second run (on-disk cache) {second['s'] * 1e3:.1f} ms: "
+        f"{first['s'] / second['s']:.0f}x"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--large-mesh", type=int, default=None, help="vertices of the large mesh")
+    ap.add_argument("--decomp-cache", action="store_true", help="decomposition cache line")
+    ap.add_argument("--large-mesh-child", type=int, help=argparse.SUPPRESS)
+    ap.add_argument("--decomp-child", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--vertices", type=int, default=1000)
     ap.add_argument("--directions", type=int, default=1000)
     ap.add_argument(
@@ -62,6 +174,18 @@ def main() -> None:
         help="directions timed with the linprog loop (it costs ~1.5 s each)",
     )
     args = ap.parse_args()
+    if args.large_mesh_child:
+        print(json.dumps(large_mesh_child(args.large_mesh_child)))
+        return
+    if args.decomp_child:
+        print(json.dumps(decomp_child()))
+        return
+    if args.large_mesh or args.decomp_cache:
+        if args.large_mesh:
+            bench_large_mesh(args.large_mesh)
+        if args.decomp_cache:
+            bench_decomp_cache()
+        return
 
     scen = load_scenario(ROOT / "tests" / "data" / "margins" / "box_scenario.json")
     bounds = compute_pose_bounds(scen, chart="local")

@@ -32,9 +32,15 @@ of magnitude.
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import linprog
@@ -266,6 +272,82 @@ def bench_methods(n_features: int, repeat: int) -> dict:
     }
 
 
+# ---------------------------------------------------------------------- 4. scaling
+def _rss_bytes() -> int:
+    with open("/proc/self/statm") as fh:
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+def _peak_bytes() -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmHWM"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmHWM in /proc/self/status")
+
+
+def _reset_peak() -> None:
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")  # Linux: the peak RSS (VmHWM) restarts from the current RSS
+
+
+def scaling_child(path: str, group: str) -> dict:
+    """Stages of ``safeplan bounds`` / ``margin`` on one scenario file, in this process.
+
+    Each stage's peak RSS above its start is read from VmHWM after resetting it
+    (``/proc/self/clear_refs``), so a stage is not charged for an earlier one.
+    """
+    from safeplan.io.scenario import load_scenario
+    from safeplan.margins import MarginModel
+
+    stages: dict = {}
+
+    def stage(name: str, fn: Callable[[], object]) -> object:
+        _reset_peak()
+        start = _rss_bytes()
+        t0 = time.perf_counter()
+        out = fn()
+        stages[name] = {"s": time.perf_counter() - t0, "peak": _peak_bytes() - start}
+        return out
+
+    scen = stage("read + validate", lambda: load_scenario(path))
+    method = "first_order" if group == "first_order" else "rigorous"
+    def build():
+        pb = compute_pose_bounds(scen, method=method)
+        return pb, pb.polytope
+
+    bounds, P = stage("pose + polytope", build)
+    if group in ("bounds", "first_order"):
+        stage("extents (deviation_extents)", bounds.deviation_extents)
+    else:
+        R = bounds.nominal.rotation
+        M = stage("MarginModel.build", lambda: MarginModel.build(P, scen.object_shape, R))
+        axes = np.vstack([np.eye(3), -np.eye(3)])
+        stage("margins, 6 axes", lambda: M.margin(axes))
+        stage("padding", lambda: M.padding)
+        stages["method"] = M.method
+    return {"rows": P.m, "A_bytes": int(P.A.nbytes), "stages": stages}
+
+
+def bench_scaling(n_features: int, group: str, folder: Path) -> dict:
+    """One fresh child process on a box scenario of ``n_features`` features."""
+    path = folder / f"box_{n_features}.json"
+    if not path.exists():
+        doc = {
+            "space": "se3",
+            "object": {"box": {"size": list(SIZE_M)}},
+            "features": box_specs(n_features, seed=n_features),
+        }
+        path.write_text(json.dumps(doc))
+    proc = subprocess.run(
+        [sys.executable, __file__, "--scaling-child", str(path), group],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def _ok(flag: bool) -> str:
     return "yes" if flag else "**no**"
 
@@ -275,11 +357,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="fewer repeats and queries")
     parser.add_argument(
         "--only",
-        choices=("construction", "support", "large", "methods"),
+        choices=("construction", "support", "large", "methods", "scaling"),
         default=None,
         help="run one section (default: all)",
     )
+    parser.add_argument("--scaling-child", nargs=2, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.scaling_child:
+        print(json.dumps(scaling_child(*args.scaling_child)))
+        return 0
 
     def want(section: str) -> bool:
         return args.only in (None, section)
@@ -400,6 +486,37 @@ def main(argv: list[str] | None = None) -> int:
             "the methods timed alternately in this run. "
             f"Target: rigorous <= {METHOD_RATIO_TARGET:g}x first-order at 10, 100 and 1000 "
             f"features: {_ok(all_ok)}."
+        )
+    if want("scaling") and args.only == "scaling":
+        sizes = (1000, 10_000) if args.quick else (1000, 10_000, 100_000)
+        print()
+        print("## Linear in the input (one fresh process per size and command)")
+        print()
+        print(
+            "| command | features | rows | stage | time | us / feature | peak above start "
+            "| peak / A |"
+        )
+        print("|---|---:|---:|---|---:|---:|---:|---:|")
+        with tempfile.TemporaryDirectory() as tmp:
+            for group in ("bounds", "first_order", "margins"):
+                for n in sizes:
+                    r = bench_scaling(n, group, Path(tmp))
+                    A = r["A_bytes"]
+                    for name, st in r["stages"].items():
+                        if name == "method":
+                            continue
+                        label = (
+                            group if group != "margins" else f"margins ({r['stages']['method']})"
+                        )
+                        print(
+                            f"| {label} | {n} | {r['rows']} | {name} | {st['s']:.2f} s "
+                            f"| {st['s'] / n * 1e6:.0f} | {st['peak'] / 1e6:.0f} MB "
+                            f"| {st['peak'] / A:.1f}x |"
+                        )
+        print()
+        print(
+            "A = the row table (m x 6 float64). Peak = largest RSS during the stage above "
+            "the RSS at its start (VmHWM reset per stage)."
         )
     return 0
 

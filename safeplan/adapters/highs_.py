@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import sys
 from dataclasses import dataclass
+from typing import Any
 
 import highspy
 import numpy as np
@@ -131,7 +132,7 @@ class ReusableLP:
         took 1.3 GB); HiGHS copies them, so they are rebuilt for every solver instance
         instead of being kept.
         """
-        A = self._A
+        A: Any = self._A
         if hasattr(A, "indptr"):
             A.sum_duplicates()
             return (

@@ -153,9 +153,13 @@ def circumscribed_vertices(points: np.ndarray, k: int) -> np.ndarray:
     N_f = eq[first[best], :3]
     N = np.vstack([N_f, fibonacci_sphere(k - len(best))])
     # supports along every normal (the facets' too: exact, not the rounded planes), in
-    # blocks of directions so that a 164k-vertex hull never needs a points x normals matrix
-    step = max(1, _CLOUD_CHUNK // len(P))
-    h = np.concatenate([np.max(P @ N[i : i + step].T, axis=0) for i in range(0, len(N), step)])
+    # blocks of points against all normals (one BLAS product each: blocks of a few
+    # normals against all points cost 100 s on a 200k-vertex hull), so that a large
+    # hull never needs a points x normals matrix
+    step = max(1, 5 * _CLOUD_CHUNK // len(N))
+    h = np.full(len(N), -np.inf)
+    for i in range(0, len(P), step):
+        np.maximum(h, np.max(P[i : i + step] @ N.T, axis=0), out=h)
     h = h + TOL.lp_feasibility * scale  # rounding must not cut the hull
     # qhull's convention: rows [A | -b] for A x <= b
     hs = HalfspaceIntersection(np.hstack([N, -h[:, None]]), centre)

@@ -23,6 +23,7 @@ import os
 import tempfile
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -106,7 +107,7 @@ def store_pieces(key: str, pieces: tuple[np.ndarray, ...]) -> bool:
     """Write an entry atomically; False when the cache folder is not writable."""
     folder = cache_dir()
     pieces = tuple(np.ascontiguousarray(p, dtype=float) for p in pieces)
-    arrays = {f"p{i}": p for i, p in enumerate(pieces)}
+    arrays: dict[str, Any] = {f"p{i}": p for i, p in enumerate(pieces)}
     try:
         folder.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{key[:16]}.", suffix=".tmp")

@@ -236,9 +236,19 @@ class PosePolytope:
     @cached_property
     def _paired_rows(self) -> bool:
         """True when every row ``a`` has a row ``-a`` (so the recession cone is the null space)."""
-        key = np.round(self.A / np.linalg.norm(self.A, axis=1, keepdims=True), 9)
-        # rows compared as byte strings (sorted, not hashed as Python tuples: linear memory)
-        return bool(np.all(np.isin(_row_bytes(-key), _row_bytes(key))))
+        key = self.A / np.linalg.norm(self.A, axis=1, keepdims=True)
+        np.round(key, 9, out=key)
+        key += 0.0  # -0.0 -> 0.0, so that equal rows have equal bytes
+        # rows compared as byte strings, sorted once and looked up in blocks (not
+        # hashed as Python tuples: memory stays a few copies of A)
+        known = np.unique(_row_bytes(key))
+        step = 100_000
+        for i in range(0, self.m, step):
+            neg = _row_bytes(-key[i : i + step])
+            at = np.minimum(np.searchsorted(known, neg), known.size - 1)
+            if not np.all(known[at] == neg):
+                return False
+        return True
 
     @property
     def bounded(self) -> bool:
