@@ -312,6 +312,7 @@ def scaling_child(path: str, group: str) -> dict:
 
     scen = stage("read + validate", lambda: load_scenario(path))
     method = "first_order" if group == "first_order" else "rigorous"
+
     def build():
         pb = compute_pose_bounds(scen, method=method)
         return pb, pb.polytope

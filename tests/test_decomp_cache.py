@@ -81,9 +81,7 @@ def test_bad_entries_are_refused(cache):
     assert load_pieces("k5") is None
 
 
-def test_a_second_run_reads_the_cache_and_a_corrupt_entry_is_recomputed(
-    cache, monkeypatch, capsys
-):
+def test_a_second_run_reads_the_cache_and_a_corrupt_entry_is_recomputed(cache, monkeypatch, capsys):
     pytest.importorskip("coacd")
     V, F = _l_prism()
     first = Mesh(V, F, source="L plate").convex_pieces()
