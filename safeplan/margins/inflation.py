@@ -33,6 +33,7 @@ from safeplan.margins.directional import (
     _hull_points,
     _linear_support_lp,
     _swept_cloud_hull,
+    circumscribed_vertices,
     fibonacci_directions,
 )
 from safeplan.tolerances import TOL
@@ -114,6 +115,10 @@ def swept_hull(model: MarginModel) -> SweptHull:
         # points of the true piece lie within both radii of the origin
         radius = min(shape.radius_m, float(np.max(np.linalg.norm(piece, axis=1))))
         rem = 0.5 * model.w_max_rad**2 * radius
+        if piece.shape[0] > TOL.max_swept_object_vertices:
+            # a containing polytope with fewer vertices (as for the margins): the swept
+            # cloud has one point per piece vertex and polytope vertex
+            piece = circumscribed_vertices(piece, TOL.max_swept_object_vertices // 2)
         r = piece @ R.T
         if model.method == "vertices":
             cloud = _swept_cloud_hull(r, model.vertex_data()[0])
