@@ -16,6 +16,10 @@ with its time and its peak RSS above the stage's start against the vertex array.
 ``--decomp-cache``: ``Mesh.convex_pieces()`` of a non-convex mesh in two fresh
 processes sharing one empty cache folder: the first runs coacd, the second reads
 the on-disk entry (safeplan/geometry/decomp_cache.py); the ratio of the two.
+
+Measured (shared 2-core machine): 10^6 vertices: hull 17.6 s (peak 27x the 24 MB
+vertex array), margin model 46.8 s (14x), 1,006 margins 7.5 s, padding 3.5 s (19x),
+padding / swept inflation 33.6 / 28.6 s (18x). Cache: first 0.49 s, second 5.9 ms (83x).
 """
 
 from __future__ import annotations

@@ -18,6 +18,14 @@
    ``method="first_order"`` on the same features (seeded ``box_features`` as in 1)
    at 10, 100 and 1000 features, the two methods timed alternately.
 
+4. ``--only scaling`` (issue 13 s.3): ``safeplan bounds`` (rigorous and first-order)
+   and ``margin`` stages at 10^3, 10^4 and 10^5 features, one fresh child process per
+   size and command: time per feature and peak RSS above the stage's start against the
+   row table ``A``. Measured (shared machine): rigorous pose + polytope 214 / 189 / 489
+   us per feature (200 on an idle machine) at 16.5 / 10.0 / 9.1x A; extents 257 / 123
+   / 284 (28 idle) us per feature at 14 / 1.9 / 2.3x A (before: 6.1 GB at 10^5);
+   read + validate 73 / 84 / 122-399 us per feature at 1.8-1.9x A.
+
 Targets: <= 30 us per feature at 1000 features; batch support >= 300x faster than the
 linprog loop with answers equal to 1e-9; guaranteed build at most 3x the first-order
 build at 10, 100 and 1000 features.
