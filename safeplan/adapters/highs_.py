@@ -310,8 +310,8 @@ class RowGenerationLP:
                     return answer  # a subset of the rows is infeasible: so is the whole
                 return self._full_lp().maximize(c)
             x = answer.x
-            on_box = ((x >= self._box * (1.0 - 1e-9)) & ~np.isfinite(self._upper)) | (
-                (x <= -self._box * (1.0 - 1e-9)) & ~np.isfinite(self._lower)
+            on_box = ((x >= self._box * (1.0 - TOL.lp_feasibility)) & ~np.isfinite(self._upper)) | (
+                (x <= -self._box * (1.0 - TOL.lp_feasibility)) & ~np.isfinite(self._lower)
             )
             if np.any(on_box):
                 return self._full_lp().maximize(c)  # held by the artificial box only
