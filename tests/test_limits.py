@@ -53,7 +53,7 @@ TESTED_ELSEWHERE = {
     "max_name_chars": "test_diagnosis.py (a 201-character feature name refused)",
 }
 #: TOL fields named max_/min_ that do not bound an input (internal switches)
-NOT_INPUT_LIMITS = {"max_vertex_rows", "max_swept_object_vertices"}
+NOT_INPUT_LIMITS = {"max_vertex_rows", "max_swept_object_vertices", "max_grown_vertices"}
 
 
 def _limit_fields() -> list[str]:
