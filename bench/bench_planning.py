@@ -30,10 +30,13 @@ from pathlib import Path
 
 import numpy as np
 
+from safeplan.evaluation.mbm.trial import SIMPLIFY_TIME_S
 from safeplan.io import load_task
 from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
 
 MODES = ("none", "padding", "swept")
+#: The commit whose certifier is run side by side as "today" (before the speed work).
+REFERENCE_COMMIT = "fff5e9f"
 EDGES = ("certified", "discrete")
 
 
@@ -43,7 +46,12 @@ def task_paths() -> dict[str, Path]:
         "demo": data / "demo" / "task.yaml",
         "narrow_shelf": data / "tasks" / "narrow_shelf.yaml",
         "divider": data / "tasks" / "divider.yaml",
+        "slot": data / "tasks" / "slot.yaml",
     }
+
+
+#: Shipped tasks whose passage the swept hull narrows (issue 13, section 2).
+NARROW_TASKS = ("divider", "narrow_shelf", "slot")
 
 
 def versions() -> str:
@@ -198,7 +206,7 @@ RATIO_HEAD = ["task", "inflation", "certified / discrete (median)"]
 RATIO_HEAD += ["certified / discrete (mean)", "certified: mode / none (median)"]
 
 
-def bench_planning(tasks: dict, seeds: int, time_limit_s: float) -> tuple[str, str]:
+def bench_planning(tasks: dict, seeds: int, time_limit_s: float) -> tuple[str, str, dict]:
     """Plans every task x mode x edge checking for seeds 1..``seeds``.
 
     Certified and discrete runs of one seed follow each other, so that load changes on a
@@ -206,6 +214,7 @@ def bench_planning(tasks: dict, seeds: int, time_limit_s: float) -> tuple[str, s
     """
     rows, summary = [], []
     solve: dict[tuple[str, str, str], list[float]] = {}
+    totals: dict[tuple[str, str], list[float]] = {}
     for name, task in tasks.items():
         for mode in MODES:
             total: dict[str, list[float]] = {e: [] for e in EDGES}
@@ -226,6 +235,7 @@ def bench_planning(tasks: dict, seeds: int, time_limit_s: float) -> tuple[str, s
                     total[edge].append(r.planning_time_s + r.simplification_time_s)
                     solved[edge] += r.solved
                     certified[edge] += r.certified
+            totals[name, mode] = total["certified"]
             for edge in EDGES:
                 m, lo, hi = spread(solve[name, mode, edge])
                 ms = spread(total[edge])[0]
@@ -249,26 +259,359 @@ def bench_planning(tasks: dict, seeds: int, time_limit_s: float) -> tuple[str, s
         "time. 'path certified' counts returned paths that pass `certify_path` (a path "
         "planned with discrete edges may cross an obstacle between two samples)."
     )
-    return plan_table, ratio_table
+    swept_vs_none = {
+        name: (
+            float(
+                np.median(solve[name, "swept", "certified"])
+                / np.median(solve[name, "none", "certified"])
+            ),
+            float(np.median(totals[name, "swept"]) / np.median(totals[name, "none"])),
+        )
+        for name in tasks
+    }
+    return plan_table, ratio_table, swept_vs_none
+
+
+# ---------------------------------------------------------------------- 4. MotionBenchMaker speed
+class CoalBaseline:
+    """What users run today: OMPL RRTConnect, Pinocchio/coal state checks, discrete edges.
+
+    The Panda's collision model from its URDF (fingers locked open, SRDF pairs), the
+    scene's boxes and cylinders as coal objects on the universe, and the held box at its
+    nominal (estimated) pose as a geometry object on the TCP's joint. A state is valid
+    when ``pin.computeCollisions`` finds no colliding pair (stopping at the first);
+    edges are OMPL's discrete validator at its default resolution; the path is
+    shortcut with OMPL's simplifier under the same budget as ``plan()``.
+    """
+
+    def __init__(self, task, T_link_object: np.ndarray) -> None:
+        import coal
+        import pinocchio as pin
+
+        from safeplan.geometry.primitives import Box, Cylinder, Sphere
+        from safeplan.planning.robots import builtin_robot_files
+
+        files = builtin_robot_files("panda")
+        dirs = [str(d) for d in files.package_dirs]
+        full, gfull, _ = pin.buildModelsFromUrdf(str(files.urdf), package_dirs=dirs)
+        q0 = pin.neutral(full)
+        locked = []
+        for name, value in files.locked_joints.items():
+            jid = full.getJointId(name)
+            q0[full.joints[jid].idx_q] = value
+            locked.append(jid)
+        model, gmodel = pin.buildReducedModel(full, gfull, locked, q0)
+        robot_geoms = len(gmodel.geometryObjects)
+        gmodel.addAllCollisionPairs()
+        pin.removeCollisionPairs(model, gmodel, str(files.srdf))
+        self_pairs = [(p.first, p.second) for p in gmodel.collisionPairs]
+        gmodel.removeAllCollisionPairs()
+        for a, b in self_pairs:
+            gmodel.addCollisionPair(pin.CollisionPair(a, b))
+        moving = [i for i in range(robot_geoms) if gmodel.geometryObjects[i].parentJoint != 0]
+        ids = []
+        for obs in task.scene.obstacles:
+            for k, (shape, T_part) in enumerate(obs.parts):
+                if isinstance(shape, Box):
+                    geom = coal.Box(*(float(v) for v in shape.size))
+                elif isinstance(shape, Cylinder):
+                    geom = coal.Cylinder(float(shape.radius), float(shape.length))
+                elif isinstance(shape, Sphere):
+                    geom = coal.Sphere(float(shape.radius))
+                else:
+                    raise ValueError(f"baseline: no coal shape for {type(shape).__name__}")
+                T = pin.SE3(obs.T_world @ T_part)
+                ids.append(
+                    gmodel.addGeometryObject(pin.GeometryObject(f"{obs.name}_{k}", 0, T, geom))
+                )
+        fid = model.getFrameId(task.grasp.link)
+        frame = model.frames[fid]
+        held = task.grasp.shape
+        box = coal.Box(*(float(v) for v in held.size))
+        placement = frame.placement * pin.SE3(T_link_object)
+        hid = gmodel.addGeometryObject(
+            pin.GeometryObject("held", frame.parentJoint, placement, box)
+        )
+        touching = set(task.grasp.touching) | {task.grasp.link}
+        for i in [*moving, hid]:
+            for o in ids:
+                gmodel.addCollisionPair(pin.CollisionPair(i, o))
+        for i in range(robot_geoms):
+            g = gmodel.geometryObjects[i]
+            link = model.frames[g.parentFrame].name
+            if link in touching or g.parentJoint == frame.parentJoint:
+                continue
+            gmodel.addCollisionPair(pin.CollisionPair(i, hid))
+        self._pin = pin
+        self.model, self.gmodel = model, gmodel
+        self.data, self.gdata = model.createData(), pin.GeometryData(gmodel)
+        self.lower, self.upper = model.lowerPositionLimit, model.upperPositionLimit
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        return not self._pin.computeCollisions(
+            self.model, self.data, self.gmodel, self.gdata, q, True
+        )
+
+    def plan(self, start, goal, seed: int, time_limit_s: float) -> tuple[bool, float, np.ndarray]:
+        """(solved, solve + simplify seconds, path)."""
+        from safeplan.adapters.ompl_ import JointSpaceProblem
+
+        problem = JointSpaceProblem(self.lower, self.upper, self.is_valid)
+        out = problem.solve(np.asarray(start), np.asarray(goal), time_limit_s, seed)
+        if out.status != "exact":
+            return False, out.time_s, out.path
+        path, t_simplify = problem.simplify(SIMPLIFY_TIME_S)
+        return True, out.time_s + t_simplify, path
+
+
+def reference_certifier(commit: str = REFERENCE_COMMIT):
+    """The certifier class of ``commit`` (``git show``), to run side by side; None without git."""
+    import subprocess
+    import types
+
+    here = Path(__file__).resolve().parent
+    try:
+        src = subprocess.run(
+            ["git", "show", f"{commit}:safeplan/planning/motion.py"],
+            cwd=here,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    module = types.ModuleType(f"safeplan_motion_{commit}")
+    sys.modules[module.__name__] = module  # dataclasses look their module up
+    exec(compile(src, f"{commit}:safeplan/planning/motion.py", "exec"), module.__dict__)
+    return module.MotionCertifier
+
+
+MBM_VARIANTS = ("discrete", "certified", "reference", "baseline")
+
+
+def mbm_tasks(per_family: int, families, root: Path | None):
+    from safeplan.evaluation.mbm import discover_problems, fetch_problems, trial_params
+    from safeplan.evaluation.mbm.trial import placement_task
+
+    root = root or fetch_problems(Path("~/.cache/safeplan/mbm").expanduser())
+    problems = discover_problems(root, families, per_family=per_family)
+    params = trial_params(problems, ("swept",), 10.0)
+    return [(f"{p['family']}/{p['index']:04d}", placement_task(p)) for p in params]
+
+
+def run_variant(variant: str, placement, reference_cls) -> dict:
+    """Plan one MBM placement with one variant; solve + shortcut seconds and verdicts."""
+    from safeplan.planning import SafetyChecker, plan
+
+    task = placement.task
+    if variant == "baseline":
+        g = prepare_grasp(task.grasp, "none")
+        base = CoalBaseline(task, g.attached.T_link_object)
+        solved, t, path = base.plan(task.start, task.goal, task.seed, task.time_limit_s)
+        certified = False
+        if solved:
+            checker = SafetyChecker(
+                task.robot, task.scene, prepare_grasp(task.grasp, "swept").attached
+            )
+            certified = checker.certify_path(path).valid
+        return {"solved": solved, "time_s": t, "certified": certified, "edges": None}
+    mode, edges = ("none", "discrete") if variant == "discrete" else ("swept", "certified")
+    g = prepare_grasp(task.grasp, mode)
+    checker = SafetyChecker(task.robot, task.scene, g.attached)
+    planner = task.planner
+    if variant == "reference":
+        checker.motion = reference_cls(checker.validity, checker.motion.settings)
+        planner = "RRTConnect"  # the default of the reference commit
+    r = plan(
+        checker,
+        task.start,
+        task.goal,
+        planner=planner,
+        time_limit_s=task.time_limit_s,
+        seed=task.seed,
+        edge_checking=edges,
+    )
+    return {
+        "solved": r.solved,
+        "time_s": r.planning_time_s + r.simplification_time_s,
+        "certified": r.certified,
+        "edges": r.motion_checks,
+    }
+
+
+def bench_mbm(per_family: int, families, root: Path | None) -> tuple[str, dict]:
+    """Solve + shortcut time of every variant on the same MBM problems, same seeds."""
+    reference_cls = reference_certifier()
+    variants = [v for v in MBM_VARIANTS if v != "reference" or reference_cls is not None]
+    placements = [(n, p) for n, p in mbm_tasks(per_family, families, root) if p.usable]
+    res: dict[str, dict[str, dict]] = {}
+    for k, (name, placement) in enumerate(placements):
+        res[name] = {}
+        order = variants[k % len(variants) :] + variants[: k % len(variants)]
+        for v in order:  # rotated per problem: load changes hit every variant alike
+            res[name][v] = run_variant(v, placement, reference_cls)
+        line = " ".join(f"{v} {res[name][v]['time_s'] * 1e3:7.1f}" for v in variants)
+        print(f"  {name:24s} {line} ms", file=sys.stderr)
+    fams = list(dict.fromkeys(n.split("/")[0] for n in res))
+    rows = []
+    both = {v: [] for v in variants}
+    for fam in [*fams, "all"]:
+        names = [n for n in res if fam == "all" or n.startswith(fam + "/")]
+        # problems every variant solved: the medians compare the same problems
+        common = [n for n in names if all(res[n][v]["solved"] for v in variants)]
+        med = {
+            v: float(np.median([res[n][v]["time_s"] for n in common])) if common else np.nan
+            for v in variants
+        }
+        if fam == "all":
+            both = med
+        solved = [f"{sum(res[n][v]['solved'] for n in names)}" for v in variants]
+        cells = [f"{med[v] * 1e3:.1f}" for v in variants]
+        rows.append([fam, str(len(names)), "/".join(solved), *cells])
+    head = ["family", "problems", "solved (" + "/".join(variants) + ")"]
+    head += [f"{v} median ms" for v in variants]
+    out = (
+        "### MotionBenchMaker Panda, held box: solve + shortcut "
+        f"({per_family} problems per family)\n\n" + table(head, rows)
+    )
+    n_cert = sum(res[n]["baseline"]["certified"] for n in res if res[n]["baseline"]["solved"])
+    n_base = sum(res[n]["baseline"]["solved"] for n in res)
+    out += (
+        "\n\nMedians over the problems every variant solved. `discrete`: safeplan's discrete "
+        "validator, nominal object (`none`); `certified`: certified edges, `swept` object (the "
+        "default); `reference`: the same with the certifier of commit "
+        f"`{REFERENCE_COMMIT}` (before this work) and RRTConnect; `baseline`: plain OMPL "
+        "RRTConnect + Pinocchio/coal `computeCollisions`, discrete edges, nominal box. "
+        "Baseline paths that pass safeplan's certified check with the swept box: "
+        f"{n_cert}/{n_base}."
+    )
+    return out, both
+
+
+def bench_mbm_edges(placements, per_problem: int) -> tuple[str, float]:
+    """Per-edge cost on the Panda: edges RRTConnect asked for, certified vs discrete."""
+    from safeplan.adapters.ompl_ import JointSpaceProblem
+    from safeplan.planning import SafetyChecker, plan
+
+    tc = td = 0.0
+    n = 0
+    for _, placement in placements:
+        task = placement.task
+        g = prepare_grasp(task.grasp, "swept")
+        checker = SafetyChecker(task.robot, task.scene, g.attached)
+        edges: list = []
+        inner = checker.check_motion_trusted
+
+        def recording(qa, qb, inner=inner, edges=edges):
+            edges.append((qa.copy(), qb.copy()))
+            return inner(qa, qb)
+
+        checker.check_motion_trusted = recording
+        plan(checker, task.start, task.goal, seed=task.seed, time_limit_s=task.time_limit_s)
+        edges = edges[:per_problem]
+        fresh = SafetyChecker(task.robot, task.scene, g.attached)
+        discrete = JointSpaceProblem(task.robot.lower, task.robot.upper, fresh.is_valid_trusted)
+        for i in range(0, len(edges), 100):
+            chunk = edges[i : i + 100]
+            t = time.perf_counter()
+            for a, b in chunk:
+                fresh.check_motion_trusted(a, b)
+            tc += time.perf_counter() - t
+            t = time.perf_counter()
+            for a, b in chunk:
+                discrete.check_motion(a, b)
+            td += time.perf_counter() - t
+        n += len(edges)
+    rows = [
+        ["discrete (OMPL, 0.01)", f"{td / n * 1e6:.0f}", "1.00x"],
+        ["certified", f"{tc / n * 1e6:.0f}", f"{tc / td:.2f}x"],
+    ]
+    return (
+        f"### Panda edge checks ({n} edges RRTConnect asked for on {len(placements)} "
+        "MotionBenchMaker problems, swept box, same checker)\n\n"
+        + table(["validator", "us/edge", "time vs discrete"], rows)
+    ), tc / td
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="planning seeds (default 20)")
     ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per plan")
-    ap.add_argument("--quick", action="store_true", help="fewer seeds, states and edges")
+    ap.add_argument("--quick", action="store_true", help="fewer seeds, states, edges, problems")
+    ap.add_argument(
+        "--sections",
+        default="state,edges,planning,mbm",
+        help="comma-separated: state, edges, planning (shipped tasks), mbm (MotionBenchMaker)",
+    )
+    ap.add_argument("--mbm-problems", type=int, default=None, help="MBM problems per family (25)")
+    ap.add_argument("--mbm-families", default=None, help="comma-separated MBM families (all)")
+    ap.add_argument("--mbm-dir", type=Path, default=None, help="unpacked MBM problems folder")
     args = ap.parse_args()
+    sections = set(args.sections.split(","))
     seeds = args.seeds or (5 if args.quick else 20)
     n_states, repeat = (1000, 2) if args.quick else (5000, 3)
     edge_seeds, dense = (3, 10) if args.quick else (10, 50)
-    tasks = {name: load_task(p) for name, p in task_paths().items()}
+    per_family = args.mbm_problems or (2 if args.quick else 25)
+    tasks = {name: load_task(p) for name, p in task_paths().items() if p.is_file()}
     cmd = "python bench/bench_planning.py " + " ".join(sys.argv[1:])
     print(f"## Planning benchmark\n\n`{cmd.strip()}`\n\n{versions()}\n")
-    print(bench_state_checks(tasks["demo"], n_states, repeat) + "\n")
-    print(bench_edges(tasks["demo"], edge_seeds, dense) + "\n")
-    plan_table, ratio_table = bench_planning(tasks, seeds, args.time_limit)
-    print(plan_table + "\n")
-    print(ratio_table)
+    targets: list[list[str]] = []
+    if "state" in sections:
+        print(bench_state_checks(tasks["demo"], n_states, repeat) + "\n")
+    if "edges" in sections:
+        print(bench_edges(tasks["demo"], edge_seeds, dense) + "\n")
+    if "planning" in sections:
+        plan_table, ratio_table, swept_vs_none = bench_planning(tasks, seeds, args.time_limit)
+        print(plan_table + "\n")
+        print(ratio_table + "\n")
+        for name in NARROW_TASKS:
+            if name in swept_vs_none:
+                solve, total = swept_vs_none[name]
+                targets.append(
+                    [
+                        f"{name}: swept / none, certified, median solve (solve + shortcut)",
+                        f"{solve:.2f}x ({total:.2f}x)",
+                        "<= 1.5x",
+                    ]
+                )
+    if "mbm" in sections:
+        families = args.mbm_families.split(",") if args.mbm_families else None
+        text, med = bench_mbm(per_family, families, args.mbm_dir)
+        print(text + "\n")
+        placements = [p for p in mbm_tasks(1, families, args.mbm_dir) if p[1].usable]
+        edge_text, per_edge = bench_mbm_edges(placements, 400 if args.quick else 1500)
+        print(edge_text + "\n")
+        c = med["certified"]
+        targets.append(
+            [
+                "MBM: certified + swept / discrete + nominal (median solve + shortcut)",
+                f"{c / med['discrete']:.2f}x",
+                "<= 1.0x",
+            ]
+        )
+        targets.append(
+            [
+                "MBM: certified + swept / plain OMPL + coal baseline",
+                f"{c / med['baseline']:.2f}x",
+                "<= 1.5x",
+            ]
+        )
+        if "reference" in med:
+            targets.append(
+                [
+                    f"MBM: reference ({REFERENCE_COMMIT}) certified / now (speed-up)",
+                    f"{med['reference'] / c:.2f}x",
+                    ">= 3x",
+                ]
+            )
+        targets.append(
+            ["Panda per-edge certification / discrete validator", f"{per_edge:.2f}x", "<= 1.2x"]
+        )
+    if targets:
+        print(
+            "### Targets (ratios from this run)\n\n"
+            + table(["measure", "ratio", "target"], targets)
+        )
 
 
 if __name__ == "__main__":

@@ -163,6 +163,9 @@ class Tolerances:
             more are merged by vertex clustering on a grid coarse enough (the Panda's
             135k triangles would make the page 5 MB).
         view_visual_cell_m: finest grid of that clustering, metres.
+        fk_batch_m: largest difference (m, and per rotation entry) accepted between
+            the planner's vectorised forward kinematics and Pinocchio's on the
+            configurations it is checked against (else Pinocchio is used for batches).
     """
 
     zero: float = 1e-12
@@ -255,6 +258,7 @@ class Tolerances:
     view_refine_steps: int = 12
     view_visual_triangles: int = 40_000
     view_visual_cell_m: float = 0.002
+    fk_batch_m: float = 1e-10
 
 
 TOL = Tolerances()

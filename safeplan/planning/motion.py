@@ -56,6 +56,14 @@ __all__ = ["CertificationSettings", "MotionCertifier", "reach_radii"]
 #: cheaper than that many FCL calls; below it, numpy's per-call overhead dominates).
 _FEW_PAIRS = 8
 
+#: Intervals in one level of the few-pairs bisection from which the level is bisected
+#: vectorised (below it, numpy's per-call overhead costs more than it saves).
+_WIDE_LEVEL = 16
+
+#: Intervals in one level of the many-pairs bisection from which its midpoints are
+#: placed in one vectorised pass (:meth:`ValidityChecker.states`).
+_BATCH_STATES = 4
+
 
 @dataclass(frozen=True)
 class CertificationSettings:
@@ -129,6 +137,24 @@ class MotionCertifier:
             W[mov] = radii[aa] * (anc[aa] & ~anc[bb]) + radii[bb] * (anc[bb] & ~anc[aa])
         self.weights = W
         self.weights.flags.writeable = False
+        # Local motion bounds (see _local_motion): per pair, its bodies, which joints move
+        # each relative to the other, global radii, and the radii of the sphere centres.
+        self._radii = radii
+        centres = [c[None, :3] for c in validity.sphere_centre]
+        pts = [np.vstack([p, c]) for p, c in zip(validity.body_points, centres, strict=True)]
+        self._radii_c = reach_radii(robot, validity.body_joint, pts, validity.body_pad)
+        self._mask_a = np.where(static[:, None], anc[a], anc[a] & ~anc[np.minimum(b, nm - 1)])
+        self._mask_b = np.where(static[:, None], False, anc[np.minimum(b, nm - 1)] & ~anc[a])
+        self._moving_b = ~static
+        self._anc = anc
+        desc = _descendants(robot)
+        self._above = desc.astype(float)  # [i, j] = 1: joint i is above joint j
+        # lower(j, k): the deeper of two joints on one chain (either, if not on one chain:
+        # the mask then zeroes the term)
+        idx = np.arange(robot.dof)
+        self._lower = np.where(desc, idx[None, :], idx[:, None])
+        self._axes = np.array([j.axis for j in robot.joints], dtype=float).reshape(-1, 3)
+        self._prismatic = np.array([j.kind == "prismatic" for j in robot.joints], dtype=bool)
         self._all_pairs = np.arange(validity.n_pairs)
         self._cache: OrderedDict[bytes, _Node] = OrderedDict()
         self.motion_checks = 0
@@ -152,42 +178,53 @@ class MotionCertifier:
         if idx.size == 0:
             return True
         s = self.settings
-        min_motion = s.min_motion_m
+        min_motion, slack = s.min_motion_m, s.distance_slack_m
         budget = s.max_evaluations
-        # Breadth first over intervals (n0, n1, fraction of the edge, open pairs).
-        todo = deque([(na, nb, 1.0, idx)])
-        few: deque[tuple[list[int], np.ndarray, np.ndarray, list, list, list]] = deque()
-        while todo:
-            n0, n1, frac, idx = todo.popleft()
-            Mf = M[idx] * frac
-            keep = n0.bound[idx] + n1.bound[idx] <= Mf
-            if not keep.all():
-                idx, Mf = idx[keep], Mf[keep]
-                if idx.size == 0:
-                    continue
-            if idx.size <= _FEW_PAIRS or Mf.min() * 0.5 < min_motion:
-                self._exact(n0, idx)
-                self._exact(n1, idx)
+        # Breadth first, one level of intervals (n0, n1, fraction of the edge, open pairs)
+        # at a time: the midpoints of a level are placed in one vectorised pass.
+        level = [(na, nb, 1.0, idx)]
+        few: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
+        few = []
+        while level:
+            split = []
+            for n0, n1, frac, idx in level:
+                Mf = M[idx] * frac
                 keep = n0.bound[idx] + n1.bound[idx] <= Mf
-                idx, Mf = idx[keep], Mf[keep]
-                if idx.size == 0:
-                    continue
-                if Mf.min() * 0.5 < min_motion:
-                    return False
-                if idx.size <= _FEW_PAIRS:
-                    d0, d1 = n0.bound[idx].tolist(), n1.bound[idx].tolist()
-                    few.append((idx.tolist(), n0.state.q, n1.state.q, d0, d1, Mf.tolist()))
-                    continue
-            budget -= 1
+                if not keep.all():
+                    idx, Mf = idx[keep], Mf[keep]
+                    if idx.size == 0:
+                        continue
+                if idx.size <= _FEW_PAIRS or Mf.min() * 0.5 < min_motion:
+                    self._exact(n0, idx)
+                    self._exact(n1, idx)
+                    keep = n0.bound[idx] + n1.bound[idx] <= Mf
+                    idx, Mf = idx[keep], Mf[keep]
+                    if idx.size == 0:
+                        continue
+                    if Mf.min() * 0.5 < min_motion:
+                        return False
+                    if idx.size <= _FEW_PAIRS:
+                        few.append((idx, n0.state.q, n1.state.q, n0.bound[idx], n1.bound[idx], Mf))
+                        continue
+                split.append((n0, n1, frac, idx))
+            if not split:
+                break
+            budget -= len(split)
             if budget < 0:
                 return False
-            self.evaluations += 1
-            nm = _Node(self.validity.state(0.5 * (n0.state.q + n1.state.q)), s.distance_slack_m)
-            if not self._free(nm, idx):
-                return False
-            half = 0.5 * frac
-            todo.append((n0, nm, half, idx))
-            todo.append((nm, n1, half, idx))
+            self.evaluations += len(split)
+            Q = np.array([0.5 * (n0.state.q + n1.state.q) for n0, n1, _, _ in split])
+            if len(split) >= _BATCH_STATES:
+                states = self.validity.states(Q)
+            else:
+                states = [self.validity.state(q) for q in Q]
+            level = []
+            for (n0, n1, frac, idx), st in zip(split, states, strict=True):
+                nm = _Node(st, slack)
+                if not self._free(nm, idx):
+                    return False
+                level.append((n0, nm, 0.5 * frac, idx))
+                level.append((nm, n1, 0.5 * frac, idx))
         return not few or self._bisect_few(few, budget)
 
     def min_clearance(
@@ -277,37 +314,146 @@ class MotionCertifier:
             todo.append((nm, n1, half, idx))
         return min(floor, best[0]), best[0], best[1]
 
-    def _bisect_few(self, few: deque, budget: int) -> bool:
+    def _bisect_few(self, few: list, budget: int) -> bool:
         """Breadth-first bisection of intervals with a few open pairs and exact end bounds.
 
         Items are ``(pairs, q0, q1, d0, d1, m)``: pair indices, the interval's ends, the
-        pairs' distance bounds there and their motion bounds over the interval.
+        pairs' distance bounds there and their motion bounds over the interval. A narrow
+        level is bisected item by item in plain Python floats (FK and FCL on the pairs'
+        bodies only); from :data:`_WIDE_LEVEL` items on (an edge that passes close to an
+        obstacle), the level's (interval, pair) entries are flattened into arrays and a
+        whole level is bisected at once (:meth:`_bisect_wide`).
         """
         pair_distances = self.validity.pair_distances
         slack, min_motion = self.settings.distance_slack_m, self.settings.min_motion_m
-        while few:
-            pairs, q0, q1, d0, d1, m = few.popleft()
-            live = [i for i, (x, y, z) in enumerate(zip(d0, d1, m, strict=True)) if x + y <= z]
-            if not live:
-                continue
-            if len(live) < len(pairs):
-                pairs = [pairs[i] for i in live]
-                d0, d1, m = [d0[i] for i in live], [d1[i] for i in live], [m[i] for i in live]
-            m = [0.5 * z for z in m]
-            if min(m) < min_motion:
+        level = [
+            (p.tolist(), q0, q1, x.tolist(), y.tolist(), z.tolist()) for p, q0, q1, x, y, z in few
+        ]
+        while level:
+            if len(level) >= _WIDE_LEVEL:
+                return self._bisect_wide(level, budget)
+            nxt = []
+            for pairs, q0, q1, d0, d1, m in level:
+                live = [i for i, (x, y, z) in enumerate(zip(d0, d1, m, strict=True)) if x + y <= z]
+                if not live:
+                    continue
+                if len(live) < len(pairs):
+                    pairs = [pairs[i] for i in live]
+                    d0, d1, m = [d0[i] for i in live], [d1[i] for i in live], [m[i] for i in live]
+                m = [0.5 * z for z in m]
+                if min(m) < min_motion:
+                    return False
+                budget -= 1
+                if budget < 0:
+                    return False
+                self.evaluations += 1
+                qm = 0.5 * (q0 + q1)
+                dm = pair_distances(pairs, qm, slack)
+                if dm is None:
+                    return False
+                dm = [x - slack for x in dm]
+                nxt.append((pairs, q0, qm, d0, dm, m))
+                nxt.append((pairs, qm, q1, dm, d1, m))
+            level = nxt
+        return True
+
+    def _bisect_wide(self, level: list, budget: int) -> bool:
+        """:meth:`_bisect_few` on a wide level: vectorised over its (interval, pair) entries.
+
+        One FK pass for every midpoint of a level and one product for the poses of every
+        entry's bodies (:meth:`ValidityChecker.pair_distances_batch`), then FCL per entry.
+        """
+        slack, min_motion = self.settings.distance_slack_m, self.settings.min_motion_m
+        Q0 = np.array([it[1] for it in level])
+        Q1 = np.array([it[2] for it in level])
+        item = np.concatenate([np.full(len(it[0]), k) for k, it in enumerate(level)])
+        pairs = np.concatenate([np.asarray(it[0], dtype=np.intp) for it in level])
+        d0, d1, m = (
+            np.concatenate([np.asarray(it[j], dtype=float) for it in level]) for j in (3, 4, 5)
+        )
+        while True:
+            live = d0 + d1 <= m
+            if not live.any():
+                return True
+            item, pairs, d0, d1, m = item[live], pairs[live], d0[live], d1[live], m[live]
+            m = 0.5 * m
+            if m.min() < min_motion:
                 return False
-            budget -= 1
+            used, item = np.unique(item, return_inverse=True)
+            budget -= used.size
             if budget < 0:
                 return False
-            self.evaluations += 1
-            qm = 0.5 * (q0 + q1)
-            dm = pair_distances(pairs, qm, slack)
+            self.evaluations += used.size
+            Q0, Q1 = Q0[used], Q1[used]
+            Qm = 0.5 * (Q0 + Q1)
+            J = self.validity.robot.joint_placements_batch(Qm)
+            dm = self.validity.pair_distances_batch(J, item, pairs, slack)
             if dm is None:
                 return False
-            dm = [x - slack for x in dm]
-            few.append((pairs, q0, qm, d0, dm, m))
-            few.append((pairs, qm, q1, dm, d1, m))
-        return True
+            dm -= slack
+            m = np.minimum(m, self._local_motion(J, Q1 - Q0, item, pairs))
+            # interval k splits into 2k (Q0 -> Qm) and 2k + 1 (Qm -> Q1)
+            Q0 = np.stack([Q0, Qm], axis=1).reshape(-1, Qm.shape[1])
+            Q1 = np.stack([Qm, Q1], axis=1).reshape(-1, Qm.shape[1])
+            item = np.concatenate([2 * item, 2 * item + 1])
+            pairs = np.concatenate([pairs, pairs])
+            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
+            m = np.concatenate([m, m])
+
+    def _local_motion(
+        self, J: np.ndarray, D: np.ndarray, at: np.ndarray, pairs: np.ndarray
+    ) -> np.ndarray:
+        """Motion bounds of body-vs-scene pairs over the halves of intervals, from their midpoints.
+
+        Along interval ``i``, ``q(t) = q0 + t D_i`` for ``t`` in [0, 1], midpoint at
+        ``t = 1/2`` (``J[i]``: the joint placements there). Let ``(c, r)`` be body ``b``'s
+        bounding sphere. Every point ``x`` of ``b`` moves at speed
+        ``|dx/dt| <= |v_c| + r |w|``, with the centre's velocity ``v_c = sum_j D_j a_j x
+        (c - p_j)`` and the body's angular velocity ``w = sum_j D_j a_j`` (joint axes
+        ``a_j`` through ``p_j``, the revolute joints that move ``b``). Both are exact at
+        the midpoint; away from it they change at most at the rates
+        ``|dv_c/dt| <= sum_jk |D_j| |D_k| Rc[b, lower(j, k)]`` (the second derivative of a
+        point about joints ``j`` above ``k`` is ``a_j x (a_k x (c - p_k))``, no longer than
+        ``c``'s reach radius ``Rc`` about the lower joint) and
+        ``|dw/dt| <= sum_{i above j} |D_i| |D_j|``. Over half the interval the speed is
+        then at most ``|v_c| + r |w| + (rate bounds) / 2``, and the pair's motion over
+        either half (length 1/2) at most half of that. Unlike :attr:`weights`, the joints'
+        contributions may cancel (as along most straight joint-space segments), which the
+        sum of reach radii cannot see. Pairs of two moving bodies, and robots with
+        prismatic joints, get ``inf`` (the caller keeps the global bound).
+
+        Args:
+            J: (n, dof + 1, 4, 4) joint placements at the midpoints.
+            D: (n, dof) joint steps of the intervals (signed).
+            at: (k,) interval of each entry.
+            pairs: (k,) pair of each entry.
+
+        Returns:
+            (k,) motion bound (m) of each entry's pair over either half of its interval.
+        """
+        out = np.full(len(pairs), np.inf)
+        v = self.validity
+        static = ~self._moving_b[pairs]
+        if self._prismatic.any() or not static.any():
+            return out
+        e = np.flatnonzero(static)
+        rows, bodies = at[e], v.pair_a[pairs[e]]
+        mask = self._anc[bodies]  # (k, dof)
+        Dk = D[rows] * mask
+        Ak = np.abs(Dk)
+        axes = np.einsum("kjab,jb->kja", J[rows, 1:, :3, :3], self._axes)  # (k, dof, 3)
+        c = (J[rows, v.body_joint[bodies]] @ v.sphere_centre[bodies][:, :, None])[:, :3, 0]
+        w = c[:, None, :] - J[rows, 1:, :3, 3]
+        v_c = np.einsum("kj,kjx->kx", Dk, np.cross(axes, w))
+        omega = np.einsum("kj,kjx->kx", Dk, axes)
+        G = self._radii_c[bodies][:, self._lower]  # (k, dof, dof): Rc[b, lower(j, k)]
+        dv = np.einsum("kj,kjl,kl->k", Ak, G, Ak)
+        dw = np.einsum("kj,jl,kl->k", Ak, self._above, Ak)
+        r = v.sphere_radius[bodies]
+        speed = np.linalg.norm(v_c, axis=1) + r * np.linalg.norm(omega, axis=1)
+        speed += 0.5 * (dv + r * dw)
+        out[e] = 0.5 * speed
+        return out
 
     def _exact(self, node: _Node, idx: np.ndarray) -> None:
         """FCL distances at ``node`` for the pairs of ``idx`` not asked yet."""
@@ -403,6 +549,17 @@ def _ancestors(robot, body_joint: np.ndarray) -> np.ndarray:
             A[b, j - 1] = True
             j = robot.joints[j - 1].parent
     return A
+
+
+def _descendants(robot) -> np.ndarray:
+    """(dof, dof) bool: joint k is below joint j (j moves k's frame), k != j."""
+    D = np.zeros((robot.dof, robot.dof), dtype=bool)
+    for k in range(1, robot.dof + 1):
+        j = robot.joints[k - 1].parent
+        while j != 0:
+            D[j - 1, k - 1] = True
+            j = robot.joints[j - 1].parent
+    return D
 
 
 def _perp_norm(pts: np.ndarray, axis: np.ndarray) -> np.ndarray:

@@ -28,8 +28,13 @@ from safeplan.errors import InvalidInputError
 from safeplan.io.values import read_vector
 from safeplan.planning.bodies import Piece, shape_pieces
 from safeplan.planning.robots import builtin_robot_files
+from safeplan.tolerances import TOL
 
 __all__ = ["LinkPiece", "RobotModel"]
+
+#: Batches at least this large go through the vectorised FK (below it, numpy's per-call
+#: overhead costs more than Pinocchio called once per configuration).
+_NUMPY_FK_FROM = 24
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +119,8 @@ class RobotModel:
         self.checked_contacts: frozenset[tuple[str, str]] = frozenset()
         self.base = self
         self._buffer = np.tile(np.eye(4), (self.dof + 1, 1, 1))
+        self._batch_ok: bool | None = None
+        self._axis_mats: tuple = ()
 
     @classmethod
     def from_urdf(
@@ -199,6 +206,61 @@ class RobotModel:
                 buffer is reused, so copy the result to keep it.
         """
         return self._kin.joint_placements(q, self._buffer if out is None else out)
+
+    def joint_placements_batch(self, Q: np.ndarray) -> np.ndarray:
+        """(n, dof + 1, 4, 4) joint placements at ``n`` configurations at once.
+
+        Vectorised over the configurations in numpy, joint by joint down the chain:
+        ``T_j = T_parent(j) @ T_parent_joint(j) @ X_j(q_j)`` with ``X_j`` a rotation
+        about (revolute) or a translation along (prismatic) the joint's axis. Checked
+        once against Pinocchio on random configurations (within ``TOL.fk_batch_m``); a
+        model it does not reproduce is served by Pinocchio one configuration at a time.
+
+        Args:
+            Q: (n, dof) configurations, trusted.
+        """
+        if self._batch_ok is None:
+            self._batch_ok = self._check_batch()
+        if not self._batch_ok or len(Q) < _NUMPY_FK_FROM:
+            return np.array([self.joint_placements(q).copy() for q in Q])
+        return self._fk_batch(Q)
+
+    def _fk_batch(self, Q: np.ndarray) -> np.ndarray:
+        n = Q.shape[0]
+        out = np.empty((n, self.dof + 1, 4, 4))
+        out[:, 0] = np.eye(4)
+        for j, info in enumerate(self.joints, start=1):
+            A = out[:, info.parent] @ info.T_parent_joint  # (n, 4, 4)
+            x = Q[:, j - 1]
+            o = out[:, j]
+            o[:, 3] = A[:, 3]
+            if info.kind == "prismatic":
+                o[:, :3, :3] = A[:, :3, :3]
+                o[:, :3, 3] = A[:, :3, 3] + x[:, None] * (A[:, :3, :3] @ info.axis)
+                continue
+            K, K2 = self._axis_mats[j - 1]
+            s, c1 = np.sin(x)[:, None, None], (1.0 - np.cos(x))[:, None, None]
+            R = s * K + c1 * K2
+            R += np.eye(3)
+            np.matmul(A[:, :3, :3], R, out=o[:, :3, :3])
+            o[:, :3, 3] = A[:, :3, 3]
+        return out
+
+    def _check_batch(self) -> bool:
+        if any(j.kind not in ("revolute", "prismatic") for j in self.joints):
+            return False
+        mats = []
+        for j in self.joints:
+            a = np.asarray(j.axis, dtype=float)
+            K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+            mats.append((K, K @ K))
+        self._axis_mats = tuple(mats)
+        rng = np.random.default_rng(0)
+        lo = np.maximum(self.lower, -np.pi)
+        hi = np.minimum(self.upper, np.pi)
+        Q = rng.uniform(lo, hi, (8, self.dof))
+        ref = np.array([self.joint_placements(q).copy() for q in Q])
+        return bool(np.max(np.abs(self._fk_batch(Q) - ref)) <= TOL.fk_batch_m)
 
     def frame_pose(self, q: ArrayLike, frame: str) -> np.ndarray:
         """(4, 4) world pose of ``frame`` at configuration ``q``."""

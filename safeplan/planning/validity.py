@@ -76,6 +76,9 @@ class ValidityChecker:
         body_points: per moving body, (k, 3) points in its joint's frame whose convex hull,
             grown by ``body_pad[b]``, contains the body.
         body_pad: (n_moving,) growth radius of ``body_points`` (0 unless opaque).
+        sphere_centre: (n_moving, 4) homogeneous centre of each body's bounding sphere, in
+            its joint's frame (the broadphase's spheres).
+        sphere_radius: (n_moving,) radius of those spheres (m).
         pair_a: (n_pairs,) first body of each pair (a moving body index).
         pair_b: (n_pairs,) second body: a moving index, or ``n_moving + k`` for obstacle
             piece k (an obstacle has one piece per convex part).
@@ -170,6 +173,8 @@ class ValidityChecker:
         self._X = X
         self._T_jb = X[:, :, :4]
         rho = np.array(radii, dtype=float)
+        self.sphere_centre = X[:, :, 4].copy()
+        self.sphere_radius = rho.copy()
 
         # Obstacles: FCL objects placed once, oriented bounding boxes for the broadphase.
         named = [
@@ -298,14 +303,25 @@ class ValidityChecker:
         T, lb = self._place_bounds(q)
         return BodyState(q, T, lb)
 
+    def states(self, Q: np.ndarray) -> list[BodyState]:
+        """:meth:`state` at every row of ``Q`` ((n, dof), trusted), in one vectorised pass."""
+        T, lb = self._place_bounds_batch(self.robot.joint_placements_batch(Q))
+        return [BodyState(Q[i], T[i], lb[i]) for i in range(len(Q))]
+
     def pair_distances(
-        self, pairs: Sequence[int], q: np.ndarray, stop_at: float = -np.inf
+        self,
+        pairs: Sequence[int],
+        q: np.ndarray,
+        stop_at: float = -np.inf,
+        J: np.ndarray | None = None,
     ) -> list[float] | None:
         """Signed distances (m) of a few pairs at ``q``: FK, their bodies, FCL on them alone.
 
         None as soon as one distance is ``<= stop_at`` (a collision test needs no more).
+        ``J``: the joint placements at ``q`` if already known.
         """
-        J = self.robot.joint_placements(q)
+        if J is None:
+            J = self.robot.joint_placements(q)
         self._generation += 1
         gen, stamp = self._generation, self._stamp
         objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
@@ -326,6 +342,46 @@ class ValidityChecker:
             if d <= stop_at:
                 return None
             out.append(d)
+        return out
+
+    def pair_distances_batch(
+        self, J: np.ndarray, at: np.ndarray, pairs: np.ndarray, stop_at: float = -np.inf
+    ) -> np.ndarray | None:
+        """Signed distances (m) of pair ``pairs[e]`` at joint placements ``J[at[e]]``, every ``e``.
+
+        One product for the poses of every entry's bodies; then FCL entry by entry. None
+        as soon as one distance is ``<= stop_at``.
+
+        Args:
+            J: (n, dof + 1, 4, 4) joint placements of n configurations
+                (:meth:`RobotModel.joint_placements_batch`).
+            at: (k,) row of ``J`` of each entry.
+            pairs: (k,) pair index of each entry.
+            stop_at: distance at or below which the answer is None.
+        """
+        a, b = self.pair_a[pairs], self.pair_b[pairs]
+        Ta = J[at, self.body_joint[a]] @ self._T_jb[a]
+        mov = b < self._nm
+        bm = np.where(mov, b, 0)
+        Tb = J[at, self.body_joint[bm]] @ self._T_jb[bm]
+        objs = self._objects
+        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        out = np.empty(len(pairs))
+        placed = [-1] * self._nm  # entry row each moving body was last placed at
+        for e, (i, ia, ib, m) in enumerate(
+            zip(at.tolist(), a.tolist(), b.tolist(), mov.tolist(), strict=True)
+        ):
+            if placed[ia] != i:
+                set_pose(objs[ia], Ta[e, :3, :3], Ta[e, :3, 3])
+                placed[ia] = i
+            if m and placed[ib] != i:
+                set_pose(objs[ib], Tb[e, :3, :3], Tb[e, :3, 3])
+                placed[ib] = i
+            d = dist(objs[ia], objs[ib])
+            if d <= stop_at:
+                return None
+            out[e] = d
+        self._generation += 1  # the bodies moved: poses placed by other calls are stale
         return out
 
     def distances(self, state: BodyState, pairs: Sequence[int]) -> list[float]:
@@ -435,6 +491,29 @@ class ValidityChecker:
             dv = self._mm_diff @ c
             dv *= dv
             np.sqrt(dv.sum(axis=1), out=lb[self._n_ms :])
+        lb -= self._rho_pairs
+        return T, lb
+
+    def _place_bounds_batch(self, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_place_bounds` for (n, dof + 1, 4, 4) joint placements at once."""
+        n = J.shape[0]
+        Y = J[:, self.body_joint] @ self._X  # (n, nm, 4, 5)
+        T = Y[:, :, :, :4]
+        c = Y[:, :, :3, 4]
+        lb = np.empty((n, self._n_pairs))
+        if self._n_ms:
+            buf = c[:, self._first_dynamic :] @ self._R_cat
+            buf -= self._o_cat
+            np.abs(buf, out=buf)
+            buf -= self._half
+            np.maximum(buf, 0.0, out=buf)
+            buf *= buf
+            d = np.sqrt(buf @ self._sum3).reshape(n, -1)
+            lb[:, : self._n_ms] = d if self._ms_keep is None else d[:, self._ms_keep]
+        if self._n_mm:
+            dv = self._mm_diff @ c
+            dv *= dv
+            np.sqrt(dv.sum(axis=2), out=lb[:, self._n_ms :])
         lb -= self._rho_pairs
         return T, lb
 

@@ -36,7 +36,7 @@ from safeplan.evaluation.mbm.problems import (
     trial_params,
 )
 from safeplan.evaluation.mbm.summary import markdown_report, plot_summary, summarise
-from safeplan.evaluation.mbm.trial import SIMPLIFY_TIME_S, mbm_trial
+from safeplan.evaluation.mbm.trial import SIMPLIFY_TIME_S, PlacementTask, mbm_trial, placement_task
 
 __all__ = [
     "FAMILIES",
@@ -49,6 +49,7 @@ __all__ = [
     "TOUCHING",
     "VAMP_VERSION",
     "HeldObject",
+    "PlacementTask",
     "Problem",
     "discover_problems",
     "fetch_problems",
@@ -56,6 +57,7 @@ __all__ = [
     "markdown_report",
     "mbm_trial",
     "placement_scene",
+    "placement_task",
     "plot_summary",
     "problem_seed",
     "summarise",

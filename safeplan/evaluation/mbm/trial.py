@@ -20,8 +20,10 @@ certified edges.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +31,7 @@ from safeplan.errors import SafeplanError
 from safeplan.evaluation.mbm.held import HELD_LINK, SENSOR_POSITION_ERROR_M, TOUCHING, held_object
 from safeplan.evaluation.mbm.problems import placement_scene
 
-__all__ = ["SIMPLIFY_TIME_S", "mbm_trial"]
+__all__ = ["SIMPLIFY_TIME_S", "PlacementTask", "mbm_trial", "placement_task"]
 
 #: Shortcutting budget (s) of every mode: :func:`safeplan.planning.planner.plan`'s
 #: default, which :func:`safeplan.pipeline.run_task` uses.
@@ -42,6 +44,51 @@ def _panda():
     from safeplan.planning.robot_model import RobotModel
 
     return RobotModel.builtin("panda")
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class PlacementTask:
+    """One MotionBenchMaker problem read as a placement with a held object.
+
+    Attributes:
+        task: the :class:`~safeplan.io.Task` (Panda, scene without the target, grasp).
+        held: the held object (its true pose and sensing).
+        target: name of the scene object removed (where the held object goes).
+        usable: the robot alone, target removed, has a valid start and goal.
+    """
+
+    task: Any
+    held: Any
+    target: str
+    usable: bool
+
+
+def placement_task(p: dict) -> PlacementTask:
+    """The task of one trial's parameters (``scene``, ``request``, ``seed``, ``object``...).
+
+    Args:
+        p: one entry of :func:`safeplan.evaluation.mbm.problems.trial_params`.
+    """
+    from safeplan.collision.scene import load_scene
+    from safeplan.io import Grasp, Task, read_motion_request
+    from safeplan.io.scenario import scenario_from_dict
+    from safeplan.planning.hook import SafetyChecker
+
+    robot = _panda()
+    # The benchmark's own collision matrix is not applied: trials use the robot's SRDF
+    # pairs, as every planner compared here does (docs/evaluation.md, section 2).
+    full_scene = load_scene(p["scene"], with_robot=True)
+    start, goal = read_motion_request(p["request"], robot.joint_names)
+    scene, target = placement_scene(full_scene, robot, goal)
+    bare = SafetyChecker(robot, scene)
+    usable = bool(bare.is_valid(start) and bare.is_valid(goal))
+    rng = np.random.default_rng(p["seed"])
+    err_mm = p.get("error_mm", SENSOR_POSITION_ERROR_M * 1e3)
+    # position bound in mm, tilt bound half as many degrees (as in the error study)
+    held = held_object(rng, p["object"], err_mm * 1e-3, float(np.radians(0.5 * err_mm)))
+    grasp = Grasp(HELD_LINK, held.shape, scenario_from_dict(held.scenario()), TOUCHING)
+    task = Task(robot, scene, grasp, start, goal, "RRTConnect", p["time_limit_s"], p["seed"])
+    return PlacementTask(task, held, target, usable)
 
 
 def mbm_trial(p: dict) -> dict:
@@ -59,31 +106,15 @@ def mbm_trial(p: dict) -> dict:
         that holds it, ...) gets status ``error`` and the error's message, so that one
         such problem does not end a long campaign.
     """
-    from safeplan.collision.scene import load_scene
-    from safeplan.io import Grasp, Task, read_motion_request
-    from safeplan.io.scenario import scenario_from_dict
     from safeplan.pipeline import run_task
-    from safeplan.planning.hook import SafetyChecker
 
     t0 = time.perf_counter()
     mode = p["mode"]
     out: dict = {k: p[k] for k in ("family", "index", "mode", "seed", "object")}
-    robot = _panda()
-    # The benchmark's own collision matrix is not applied: trials use the robot's SRDF
-    # pairs, as every planner compared here does (docs/evaluation.md, section 2).
-    full_scene = load_scene(p["scene"], with_robot=True)
-    start, goal = read_motion_request(p["request"], robot.joint_names)
-    scene, target = placement_scene(full_scene, robot, goal)
-    out["target"] = target
-    bare = SafetyChecker(robot, scene)
-    out["usable"] = bool(bare.is_valid(start) and bare.is_valid(goal))
-
-    rng = np.random.default_rng(p["seed"])
-    err_mm = p.get("error_mm", SENSOR_POSITION_ERROR_M * 1e3)
-    # position bound in mm, tilt bound half as many degrees (as in the error study)
-    held = held_object(rng, p["object"], err_mm * 1e-3, float(np.radians(0.5 * err_mm)))
-    grasp = Grasp(HELD_LINK, held.shape, scenario_from_dict(held.scenario()), TOUCHING)
-    task = Task(robot, scene, grasp, start, goal, "RRTConnect", p["time_limit_s"], p["seed"])
+    placement = placement_task(p)
+    task, held = placement.task, placement.held
+    out["target"] = placement.target
+    out["usable"] = placement.usable
     discrete = mode == "discrete"
     try:
         run = run_task(
