@@ -223,3 +223,99 @@ def test_a_colliding_end_is_rejected_after_it_was_seen_free_elsewhere(robot):
     assert not checker.check_motion(q_near, q_hit)
     assert not checker.check_motion(q_hit, q_free)
     assert checker.check_motion(q_near, q_free)
+
+
+def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
+    """The midpoint (first-order + remainder) bound holds for every body-vs-scene pair.
+
+    Over either half of random intervals (short ones, where the bound is used, and
+    long ones), the arc length of every vertex of the pair's body, summed over fine
+    samples, never exceeds the bound.
+    """
+    checker = SafetyChecker(robot, table_scene(), held_box())
+    v, mc = checker.validity, checker.motion
+    nm = len(v.body_names)
+    static = np.flatnonzero(v.pair_b >= nm)
+    rng = np.random.default_rng(5)
+    tighter = 0
+    for scale in (0.02, 0.1, 0.5):
+        for _ in range(8):
+            q0 = rng.uniform(robot.lower, robot.upper)
+            q1 = np.clip(q0 + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
+            qm = 0.5 * (q0 + q1)
+            J = robot.joint_placements_batch(qm[None])
+            at = np.zeros(static.size, dtype=np.intp)
+            bound = mc._local_motion(J, (q1 - q0)[None], at, static)
+            tighter += int(np.sum(bound < 0.5 * mc.weights[static] @ np.abs(q1 - q0)))
+            for lo, hi in ((q0, qm), (qm, q1)):
+                ts = np.linspace(0.0, 1.0, 121)
+                X = []
+                for t in ts:
+                    Jt = robot.joint_placements(lo + t * (hi - lo)).copy()
+                    X.append(
+                        [
+                            v.body_points[b] @ Jt[j, :3, :3].T + Jt[j, :3, 3]
+                            for b, j in enumerate(v.body_joint.tolist())
+                        ]
+                    )
+                for k, p in enumerate(static.tolist()):
+                    a = int(v.pair_a[p])
+                    path = np.array([x[a] for x in X])  # (t, points, 3)
+                    arc = np.linalg.norm(np.diff(path, axis=0), axis=2).sum(axis=0).max()
+                    assert arc <= bound[k] + 1e-12, (v.pair_label(p), arc, bound[k])
+    assert tighter > 0  # on short intervals it beats the reach radii
+
+
+def test_vectorised_pieces_agree_with_the_scalar_ones(demo_checker):
+    """Batched FK, states and pair distances give what one configuration at a time gives."""
+    checker = demo_checker()
+    v, robot = checker.validity, checker.robot
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(robot.lower, robot.upper, (30, robot.dof))
+    J = robot.joint_placements_batch(Q)
+    assert robot._batch_ok
+    for i, q in enumerate(Q):
+        assert np.allclose(J[i], robot.joint_placements(q), atol=1e-12)
+    for st, q in zip(v.states(Q), Q, strict=True):
+        one = v.state(q)
+        assert np.allclose(st.lower_bounds, one.lower_bounds, atol=1e-12)
+        assert np.allclose(st.T_world_body, one.T_world_body, atol=1e-12)
+    at = rng.integers(0, len(Q), 50)
+    pairs = rng.integers(0, v.n_pairs, 50)
+    d = v.pair_distances_batch(J, at, pairs)
+    for e in range(50):
+        (ref,) = v.pair_distances([int(pairs[e])], Q[at[e]])
+        assert abs(d[e] - ref) <= 1e-9
+
+
+def test_near_contact_edges_are_certified_like_the_scalar_bisection(demo_checker):
+    """Edges that pass close to an obstacle (deep bisection, vectorised) keep their verdicts.
+
+    Accepted ones are free on a dense re-check; the verdicts equal those of the
+    one-interval-at-a-time bisection (``_WIDE_LEVEL`` raised out of reach).
+    """
+    import safeplan.planning.motion as motion
+
+    checker = demo_checker()
+    rng = np.random.default_rng(29)
+    edges = []
+    while len(edges) < 16:
+        qa, qb = random_edges(checker, rng, 1, 0.6)[0]
+        before = checker.motion.evaluations
+        checker.check_motion(qa, qb)
+        if checker.motion.evaluations - before >= 30:
+            edges.append((qa, qb))
+    fast = demo_checker()
+    verdicts = [fast.check_motion(a, b) for a, b in edges]
+    wide = motion._WIDE_LEVEL
+    try:
+        motion._WIDE_LEVEL = 10**9
+        slow = demo_checker()
+        assert verdicts == [slow.check_motion(a, b) for a, b in edges]
+    finally:
+        motion._WIDE_LEVEL = wide
+    assert sum(verdicts) > 0
+    for (qa, qb), ok in zip(edges, verdicts, strict=True):
+        if ok:
+            n = int(np.ceil(np.abs(qb - qa).max() / 0.003)) + 1
+            assert all(fast.is_valid(qa + t * (qb - qa)) for t in np.linspace(0.0, 1.0, n))

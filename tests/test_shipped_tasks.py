@@ -10,7 +10,7 @@ from safeplan.pipeline import prepare_grasp, run_task, scene_obstacles
 from safeplan.planning import SafetyChecker
 
 TASKS = Path(str(resources.files("safeplan") / "data" / "tasks"))
-NAMES = ["narrow_shelf", "divider", "probed_post"]
+NAMES = ["narrow_shelf", "divider", "probed_post", "slot"]
 
 
 @pytest.fixture(scope="module", params=NAMES)

@@ -34,7 +34,7 @@ __all__ = ["LinkPiece", "RobotModel"]
 
 #: Batches at least this large go through the vectorised FK (below it, numpy's per-call
 #: overhead costs more than Pinocchio called once per configuration).
-_NUMPY_FK_FROM = 24
+_NUMPY_FK_FROM = 12
 
 
 @dataclass(frozen=True, eq=False)
@@ -229,21 +229,25 @@ class RobotModel:
         n = Q.shape[0]
         out = np.empty((n, self.dof + 1, 4, 4))
         out[:, 0] = np.eye(4)
-        for j, info in enumerate(self.joints, start=1):
-            A = out[:, info.parent] @ info.T_parent_joint  # (n, 4, 4)
-            x = Q[:, j - 1]
+        S, C = np.sin(Q), 1.0 - np.cos(Q)
+        for j, (info, (R0, B1, B2, t0)) in enumerate(
+            zip(self.joints, self._axis_mats, strict=True), start=1
+        ):
+            P = out[:, info.parent]
             o = out[:, j]
-            o[:, 3] = A[:, 3]
+            o[:, 3] = P[:, 3]
+            x = Q[:, j - 1]
             if info.kind == "prismatic":
-                o[:, :3, :3] = A[:, :3, :3]
-                o[:, :3, 3] = A[:, :3, 3] + x[:, None] * (A[:, :3, :3] @ info.axis)
+                # T_parent_joint then a translation x * axis (in the joint frame)
+                np.matmul(P[:, :3, :3], R0, out=o[:, :3, :3])
+                o[:, :3, 3] = P[:, :3, :3] @ t0 + P[:, :3, 3]
+                o[:, :3, 3] += x[:, None] * (o[:, :3, :3] @ info.axis)
                 continue
-            K, K2 = self._axis_mats[j - 1]
-            s, c1 = np.sin(x)[:, None, None], (1.0 - np.cos(x))[:, None, None]
-            R = s * K + c1 * K2
-            R += np.eye(3)
-            np.matmul(A[:, :3, :3], R, out=o[:, :3, :3])
-            o[:, :3, 3] = A[:, :3, 3]
+            # R_parent_joint @ (I + sin(x) K + (1 - cos(x)) K^2), Rodrigues
+            R = S[:, j - 1, None, None] * B1 + C[:, j - 1, None, None] * B2
+            R += R0
+            np.matmul(P[:, :3, :3], R, out=o[:, :3, :3])
+            o[:, :3, 3] = P[:, :3, :3] @ t0 + P[:, :3, 3]
         return out
 
     def _check_batch(self) -> bool:
@@ -253,7 +257,9 @@ class RobotModel:
         for j in self.joints:
             a = np.asarray(j.axis, dtype=float)
             K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
-            mats.append((K, K @ K))
+            R0 = np.asarray(j.T_parent_joint, dtype=float)[:3, :3]
+            t0 = np.asarray(j.T_parent_joint, dtype=float)[:3, 3]
+            mats.append((R0, R0 @ K, R0 @ K @ K, t0))
         self._axis_mats = tuple(mats)
         rng = np.random.default_rng(0)
         lo = np.maximum(self.lower, -np.pi)
