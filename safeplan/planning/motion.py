@@ -60,6 +60,12 @@ _FEW_PAIRS = 8
 #: vectorised (below it, numpy's per-call overhead costs more than it saves).
 _WIDE_LEVEL = 16
 
+#: Largest global motion bound (m) of an interval's open pairs from which the bisection
+#: also tries the local bounds at its midpoint (:meth:`MotionCertifier._local_motion`):
+#: their second-order remainder grows with the square of the step, so on longer
+#: intervals they rarely beat the reach radii and only cost numpy time.
+_LOCAL_FROM_M = 0.25
+
 #: Intervals in one level of the many-pairs bisection from which its midpoints are
 #: placed in one vectorised pass (:meth:`ValidityChecker.states`).
 _BATCH_STATES = 4
@@ -153,9 +159,11 @@ class MotionCertifier:
         # the mask then zeroes the term)
         idx = np.arange(robot.dof)
         self._lower = np.where(desc, idx[None, :], idx[:, None])
+        self._G = self._radii_c[:, self._lower]  # (nm, dof, dof): Rc[b, lower(j, k)]
         self._axes = np.array([j.axis for j in robot.joints], dtype=float).reshape(-1, 3)
         self._prismatic = np.array([j.kind == "prismatic" for j in robot.joints], dtype=bool)
         self._all_pairs = np.arange(validity.n_pairs)
+        self._zeros = np.zeros(validity.n_pairs, dtype=np.intp)
         self._cache: OrderedDict[bytes, _Node] = OrderedDict()
         self.motion_checks = 0
         self.evaluations = 0
@@ -180,15 +188,14 @@ class MotionCertifier:
         s = self.settings
         min_motion, slack = s.min_motion_m, s.distance_slack_m
         budget = s.max_evaluations
-        # Breadth first, one level of intervals (n0, n1, fraction of the edge, open pairs)
+        # Breadth first, one level of intervals (n0, n1, open pairs' motion bounds, open pairs)
         # at a time: the midpoints of a level are placed in one vectorised pass.
-        level = [(na, nb, 1.0, idx)]
+        level = [(na, nb, M[idx], idx)]
         few: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]
         few = []
         while level:
             split = []
-            for n0, n1, frac, idx in level:
-                Mf = M[idx] * frac
+            for n0, n1, Mf, idx in level:
                 keep = n0.bound[idx] + n1.bound[idx] <= Mf
                 if not keep.all():
                     idx, Mf = idx[keep], Mf[keep]
@@ -206,7 +213,7 @@ class MotionCertifier:
                     if idx.size <= _FEW_PAIRS:
                         few.append((idx, n0.state.q, n1.state.q, n0.bound[idx], n1.bound[idx], Mf))
                         continue
-                split.append((n0, n1, frac, idx))
+                split.append((n0, n1, Mf, idx))
             if not split:
                 break
             budget -= len(split)
@@ -219,12 +226,19 @@ class MotionCertifier:
             else:
                 states = [self.validity.state(q) for q in Q]
             level = []
-            for (n0, n1, frac, idx), st in zip(split, states, strict=True):
+            for (n0, n1, Mf, idx), st in zip(split, states, strict=True):
                 nm = _Node(st, slack)
                 if not self._free(nm, idx):
                     return False
-                level.append((n0, nm, 0.5 * frac, idx))
-                level.append((nm, n1, 0.5 * frac, idx))
+                half = 0.5 * Mf
+                if half.max() <= _LOCAL_FROM_M:
+                    D = n1.state.q - n0.state.q
+                    J = st.joint_placements[None]
+                    half = np.minimum(
+                        half, self._local_motion(J, D[None], self._zeros[: idx.size], idx)
+                    )
+                level.append((n0, nm, half, idx))
+                level.append((nm, n1, half, idx))
         return not few or self._bisect_few(few, budget)
 
     def min_clearance(
@@ -438,19 +452,25 @@ class MotionCertifier:
             return out
         e = np.flatnonzero(static)
         rows, bodies = at[e], v.pair_a[pairs[e]]
-        mask = self._anc[bodies]  # (k, dof)
-        Dk = D[rows] * mask
+        Dk = D[rows] * self._anc[bodies]  # (k, dof): only the joints that move the body
         Ak = np.abs(Dk)
-        axes = np.einsum("kjab,jb->kja", J[rows, 1:, :3, :3], self._axes)  # (k, dof, 3)
-        c = (J[rows, v.body_joint[bodies]] @ v.sphere_centre[bodies][:, :, None])[:, :3, 0]
-        w = c[:, None, :] - J[rows, 1:, :3, 3]
-        v_c = np.einsum("kj,kjx->kx", Dk, np.cross(axes, w))
+        Jr = J[rows]
+        axes = np.einsum("kjab,jb->kja", Jr[:, 1:, :3, :3], self._axes)  # (k, dof, 3)
+        Tb = Jr[np.arange(rows.size), v.body_joint[bodies]]  # (k, 4, 4)
+        c = np.einsum("kab,kb->ka", Tb[:, :3], v.sphere_centre[bodies])
+        w = c[:, None, :] - Jr[:, 1:, :3, 3]  # (k, dof, 3)
+        ax, ay, az = axes[..., 0], axes[..., 1], axes[..., 2]
+        wx, wy, wz = w[..., 0], w[..., 1], w[..., 2]
+        # v_c = sum_j D_j a_j x w_j, component by component (np.cross is slow on small arrays)
+        vx = np.einsum("kj,kj->k", Dk, ay * wz - az * wy)
+        vy = np.einsum("kj,kj->k", Dk, az * wx - ax * wz)
+        vz = np.einsum("kj,kj->k", Dk, ax * wy - ay * wx)
         omega = np.einsum("kj,kjx->kx", Dk, axes)
-        G = self._radii_c[bodies][:, self._lower]  # (k, dof, dof): Rc[b, lower(j, k)]
-        dv = np.einsum("kj,kjl,kl->k", Ak, G, Ak)
+        dv = np.einsum("kj,kjl,kl->k", Ak, self._G[bodies], Ak)
         dw = np.einsum("kj,jl,kl->k", Ak, self._above, Ak)
         r = v.sphere_radius[bodies]
-        speed = np.linalg.norm(v_c, axis=1) + r * np.linalg.norm(omega, axis=1)
+        speed = np.sqrt(vx * vx + vy * vy + vz * vz)
+        speed += r * np.sqrt(np.einsum("kx,kx->k", omega, omega))
         speed += 0.5 * (dv + r * dw)
         out[e] = 0.5 * speed
         return out

@@ -56,11 +56,13 @@ class BodyState:
         T_world_body: (n_moving, 4, 4) world poses of the moving bodies.
         lower_bounds: (n_pairs,) distance (m) between the pair's bounding volumes, or <= 0
             when they overlap: ``max(lb, 0) <= max(d, 0)`` for the pair's signed distance d.
+        joint_placements: (dof + 1, 4, 4) world transforms of the joint frames at ``q``.
     """
 
     q: np.ndarray
     T_world_body: np.ndarray
     lower_bounds: np.ndarray
+    joint_placements: np.ndarray | None = None
 
 
 class ValidityChecker:
@@ -300,13 +302,15 @@ class ValidityChecker:
 
     def state(self, q: np.ndarray) -> BodyState:
         """Body poses and pair lower bounds at ``q`` (trusted (dof,) array)."""
-        T, lb = self._place_bounds(q)
-        return BodyState(q, T, lb)
+        J = self.robot.joint_placements(q).copy()
+        T, lb = self._place_bounds(q, J)
+        return BodyState(q, T, lb, J)
 
     def states(self, Q: np.ndarray) -> list[BodyState]:
         """:meth:`state` at every row of ``Q`` ((n, dof), trusted), in one vectorised pass."""
-        T, lb = self._place_bounds_batch(self.robot.joint_placements_batch(Q))
-        return [BodyState(Q[i], T[i], lb[i]) for i in range(len(Q))]
+        J = self.robot.joint_placements_batch(Q)
+        T, lb = self._place_bounds_batch(J)
+        return [BodyState(Q[i], T[i], lb[i], J[i]) for i in range(len(Q))]
 
     def pair_distances(
         self,
@@ -469,8 +473,11 @@ class ValidityChecker:
 
     # ------------------------------------------------------------------ internals
 
-    def _place_bounds(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        J = self.robot.joint_placements(q)
+    def _place_bounds(
+        self, q: np.ndarray, J: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        if J is None:
+            J = self.robot.joint_placements(q)
         Y = J[self.body_joint] @ self._X
         T = Y[:, :, :4]
         c = Y[:, :3, 4]
