@@ -440,7 +440,11 @@ def run_variant(variant: str, placement, reference_cls) -> dict:
 
 
 def bench_mbm(per_family: int, families, root: Path | None) -> tuple[str, dict]:
-    """Solve + shortcut time of every variant on the same MBM problems, same seeds."""
+    """Solve + shortcut time of every variant on the same MBM problems, same seeds.
+
+    Returns the report and, per variant, the median over the problems every variant
+    solved (``"ratios"``: medians of the per-problem ratios).
+    """
     reference_cls = reference_certifier()
     variants = [v for v in MBM_VARIANTS if v != "reference" or reference_cls is not None]
     placements = [(n, p) for n, p in mbm_tasks(per_family, families, root) if p.usable]
@@ -474,6 +478,20 @@ def bench_mbm(per_family: int, families, root: Path | None) -> tuple[str, dict]:
         "### MotionBenchMaker Panda, held box: solve + shortcut "
         f"({per_family} problems per family)\n\n" + table(head, rows)
     )
+    common = [n for n in res if all(res[n][v]["solved"] for v in variants)]
+
+    def per_problem(a: str, b: str) -> float:
+        return float(np.median([res[n][a]["time_s"] / res[n][b]["time_s"] for n in common]))
+
+    both["ratios"] = {
+        (a, b): per_problem(a, b)
+        for a, b in (
+            ("certified", "discrete"),
+            ("certified", "baseline"),
+            ("reference", "certified"),
+        )
+        if a in variants and b in variants
+    }
     n_cert = sum(res[n]["baseline"]["certified"] for n in res if res[n]["baseline"]["solved"])
     n_base = sum(res[n]["baseline"]["solved"] for n in res)
     out += (
@@ -581,26 +599,30 @@ def main() -> None:
         placements = [p for p in mbm_tasks(1, families, args.mbm_dir) if p[1].usable]
         edge_text, per_edge = bench_mbm_edges(placements, 400 if args.quick else 1500)
         print(edge_text + "\n")
-        c = med["certified"]
+        r = med["ratios"]
+
+        def ratio(a: str, b: str) -> str:
+            return f"{med[a] / med[b]:.2f}x (per problem: {r[a, b]:.2f}x)"
+
         targets.append(
             [
-                "MBM: certified + swept / discrete + nominal (median solve + shortcut)",
-                f"{c / med['discrete']:.2f}x",
+                "MBM: certified + swept / discrete + nominal, median solve + shortcut",
+                ratio("certified", "discrete"),
                 "<= 1.0x",
             ]
         )
         targets.append(
             [
                 "MBM: certified + swept / plain OMPL + coal baseline",
-                f"{c / med['baseline']:.2f}x",
+                ratio("certified", "baseline"),
                 "<= 1.5x",
             ]
         )
         if "reference" in med:
             targets.append(
                 [
-                    f"MBM: reference ({REFERENCE_COMMIT}) certified / now (speed-up)",
-                    f"{med['reference'] / c:.2f}x",
+                    f"MBM: reference ({REFERENCE_COMMIT}) / now, certified + swept (speed-up)",
+                    ratio("reference", "certified"),
                     ">= 3x",
                 ]
             )
