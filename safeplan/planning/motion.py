@@ -37,7 +37,16 @@ smaller end, so both directions get the same verdict. The work order:
   most edges that collide do so within the first three levels);
 - once at most :data:`_FEW_PAIRS` pairs are open, their exact distances at the
   interval's ends are computed and the interval is bisected on those pairs
-  alone, in plain Python floats, with FK and FCL on their bodies only.
+  alone, in plain Python floats, with FK and FCL on their bodies only;
+- the bisection goes one level at a time: the midpoints of a level are placed in
+  one vectorised pass (:meth:`ValidityChecker.states`), and a wide level of the
+  few-pairs stage (an edge passing close to an obstacle) is bisected as flat
+  arrays over its (interval, pair) entries (:meth:`MotionCertifier._bisect_wide`);
+- on short intervals, a body-vs-scene pair's motion bound is also taken at the
+  interval's midpoint (:meth:`MotionCertifier._local_motion`): the body's velocity
+  there, exactly, plus a second-order remainder. Joint motions that cancel (most
+  straight joint-space segments) make it several times smaller than ``M`` on
+  near-contact intervals, and the smaller of the two bounds is used.
 """
 
 from __future__ import annotations
@@ -231,7 +240,7 @@ class MotionCertifier:
                 if not self._free(nm, idx):
                     return False
                 half = 0.5 * Mf
-                if half.max() <= _LOCAL_FROM_M:
+                if half.max() <= _LOCAL_FROM_M and st.joint_placements is not None:
                     D = n1.state.q - n0.state.q
                     J = st.joint_placements[None]
                     half = np.minimum(
