@@ -551,6 +551,43 @@ def bench_mbm_edges(placements, per_problem: int) -> tuple[str, float]:
     ), tc / td
 
 
+def bench_planners(tasks: dict, planners, seeds: int, time_limit_s: float) -> str:
+    """Swept vs none per OMPL planner on the narrow tasks (the default planner's evidence)."""
+    import dataclasses
+
+    rows = []
+    for planner in planners:
+        for name in NARROW_TASKS:
+            if name not in tasks:
+                continue
+            task = dataclasses.replace(tasks[name], planner=planner)
+            got: dict[str, list] = {"none": [], "swept": []}
+            for seed in range(1, seeds + 1):
+                for mode in ("none", "swept"):
+                    r = run_task(task, inflation=mode, seed=seed, time_limit_s=time_limit_s).result
+                    got[mode].append(
+                        (r.solved, r.planning_time_s, r.planning_time_s + r.simplification_time_s)
+                    )
+            cells, med = [], {}
+            for mode in ("none", "swept"):
+                solve = float(np.median([x[1] for x in got[mode]]))
+                total = float(np.median([x[2] for x in got[mode]]))
+                med[mode] = (solve, total)
+                n = sum(x[0] for x in got[mode])
+                cells.append(f"{n}/{seeds}, {solve * 1e3:.1f} ({total * 1e3:.1f})")
+            ratio = (
+                f"{med['swept'][0] / med['none'][0]:.2f}x ({med['swept'][1] / med['none'][1]:.2f}x)"
+            )
+            rows.append([planner, f"`{name}`", *cells, ratio])
+            print(f"  {planner:12s} {name:13s} {ratio}", file=sys.stderr)
+    head = ["planner", "task", "none: solved, median solve (solve + shortcut) ms"]
+    head += ["swept: solved, median solve (solve + shortcut) ms", "swept / none"]
+    return (
+        "### Planners on the narrow tasks "
+        f"(certified edges, seeds 1-{seeds}, modes alternating)\n\n" + table(head, rows)
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=None, help="planning seeds (default 20)")
@@ -559,7 +596,11 @@ def main() -> None:
     ap.add_argument(
         "--sections",
         default="state,edges,planning,mbm",
-        help="comma-separated: state, edges, planning (shipped tasks), mbm (MotionBenchMaker)",
+        help="comma-separated: state, edges, planning (shipped tasks), mbm (MotionBenchMaker), "
+        "planners (swept vs none per planner on the narrow tasks; not in the default)",
+    )
+    ap.add_argument(
+        "--planners", default="RRTConnect,BKPIECE1,LBKPIECE1", help="for --sections planners"
     )
     ap.add_argument("--mbm-problems", type=int, default=None, help="MBM problems per family (25)")
     ap.add_argument("--mbm-families", default=None, help="comma-separated MBM families (all)")
@@ -628,6 +669,10 @@ def main() -> None:
             )
         targets.append(
             ["Panda per-edge certification / discrete validator", f"{per_edge:.2f}x", "<= 1.2x"]
+        )
+    if "planners" in sections:
+        print(
+            bench_planners(tasks, args.planners.split(","), args.seeds or 8, args.time_limit) + "\n"
         )
     if targets:
         print(
