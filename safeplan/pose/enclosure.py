@@ -252,13 +252,6 @@ _ROWGEN_FREE_BOUND = 1e6
 _FULL_RANK = 1e3 * TOL.null_space
 
 
-def _slice_rows(A, b, x_nom, F):
-    """Append ``F x = F x_nom`` (the slice orthogonal to the free directions) as two rows each."""
-    if not F.shape[0]:
-        return A, b
-    return np.vstack([A, F, -F]), np.concatenate([b, F @ x_nom, -(F @ x_nom)])
-
-
 def _reach_in_box(
     A: np.ndarray,
     b: np.ndarray,
@@ -360,26 +353,39 @@ def _reach_full(
     """
     from safeplan.adapters.highs_ import ReusableLP
 
-    Ti = np.linalg.inv(T)
+    # solved in u (x = x_nom + T u), where the clip is a variable bound: the slice's
+    # box may be singular along the free directions, and its inverse would put
+    # coefficients of 1e17 into the LP (which HiGHS refuses)
     n = A.shape[1]
-    Ab, bb = _slice_rows(A, b, x_nom, F)
-    Ab = np.vstack([Ab, Ti, -Ti])
-    bb = np.concatenate([bb, clip + Ti @ x_nom, clip - Ti @ x_nom])
-    lp = ReusableLP(Ab, bb)
+    Au, bu = A @ T, b - A @ x_nom
+    if F.shape[0]:
+        FT = F @ T
+        Au = np.vstack([Au, FT, -FT])
+        bu = np.concatenate([bu, np.zeros(2 * F.shape[0])])
+    lp = ReusableLP(Au, bu, np.full(n, -clip), np.full(n, clip))
     empty = None
     reach = np.full(n, np.nan)
     for k in axes:
         best = 0.0
         for sign in (1.0, -1.0):
-            ans = lp.maximize(sign * Ti[k])
+            c = np.zeros(n)
+            c[k] = sign
+            ans = lp.maximize(c)
             if ans.status != "optimal":
                 if empty is None:
-                    empty = _least_violation(Ab, bb) > 0.0
+                    eye = np.eye(n)
+                    empty = (
+                        _least_violation(
+                            np.vstack([Au, eye, -eye]),
+                            np.concatenate([bu, np.full(2 * n, clip)]),
+                        )
+                        > 0.0
+                    )
                 if empty:
                     return None  # proven: no pose of the box satisfies the walls
                 best = np.inf  # no answer (seen on slices of near-singular boxes)
                 continue
-            best = max(best, ans.value - sign * float(Ti[k] @ x_nom))
+            best = max(best, ans.value)
         reach[k] = best
     return reach
 
