@@ -11,6 +11,7 @@ __all__ = [
     "InconsistentDataError",
     "InvalidInputError",
     "MissingExtraError",
+    "OutputError",
     "PlanningError",
     "SafeplanError",
     "SafeplanWarning",
@@ -100,3 +101,17 @@ class MissingExtraError(SafeplanError, ImportError):
 
 class SafeplanWarning(UserWarning):
     """An input that is valid but probably not what was meant (e.g. degrees given as radians)."""
+
+
+class OutputError(SafeplanError):
+    """An output file or stream cannot be written (the CLI exits 2).
+
+    Attributes:
+        target: the file path, or ``"stdout"``.
+        reason: why, e.g. ``"Permission denied"``.
+    """
+
+    def __init__(self, target: str, reason: str) -> None:
+        self.target = target
+        self.reason = reason
+        super().__init__(f"cannot write {target}: {reason}")

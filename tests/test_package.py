@@ -70,6 +70,20 @@ MAY_IMPORT = {
     "margins": {"adapters", "geometry", "pose"},
     "collision": {"adapters", "geometry", "pose", "margins", "io.moveit", "io.scenario"},
     "planning": {"adapters", "geometry"},
+    # the views read every stage's results, never the CLI or the evaluation
+    "view": {
+        "adapters",
+        "geometry",
+        "pose",
+        "margins",
+        "collision",
+        "planning",
+        "pipeline",
+        "io",
+        "io.task",
+        "io.scenario",
+        "io.moveit",
+    },
 }
 _LEAVES = {"errors", "tolerances", "_lazy", "io.files", "io.values", "io.yaml_"}
 #: the geometry stage's shape values, which adapters may build (Pinocchio's link shapes)

@@ -15,16 +15,14 @@ import errno
 import json
 import math
 import os
-import stat
 import sys
-import tempfile
-from collections.abc import Callable, Iterator
-from pathlib import Path
+from collections.abc import Iterator
 from typing import IO, TYPE_CHECKING
 
 import numpy as np
 
-from safeplan.errors import SafeplanError
+from safeplan.errors import OutputError
+from safeplan.io.files import check_writable, one_line, write_atomic
 
 if TYPE_CHECKING:
     from safeplan.pose.estimate import PoseBounds
@@ -46,25 +44,6 @@ __all__ = [
     "table_cell",
     "write_atomic",
 ]
-
-
-class OutputError(SafeplanError):
-    """An output file or stream cannot be written (the CLI exits 2).
-
-    Attributes:
-        target: the file path, or ``"stdout"``.
-        reason: why, e.g. ``"Permission denied"``.
-    """
-
-    def __init__(self, target: str, reason: str) -> None:
-        self.target = target
-        self.reason = reason
-        super().__init__(f"cannot write {target}: {reason}")
-
-
-def one_line(text: object) -> str:
-    """``text`` on one line: runs of whitespace, newlines included, become one space."""
-    return " ".join(str(text).split())
 
 
 # ------------------------------------------------------------------------ strict JSON
@@ -104,129 +83,6 @@ def json_text(doc: object, indent: int | None = 2) -> str:
 def print_json(doc: object, indent: int | None = 2) -> None:
     """Print ``doc`` to stdout as strict JSON (see :func:`json_text`)."""
     print(json_text(doc, indent))
-
-
-# ---------------------------------------------------------------------- output files
-def _target(path: str | os.PathLike) -> tuple[Path, bool]:
-    """The file to write for ``path`` and whether it is written in place (not replaced).
-
-    Raises:
-        OutputError: see :func:`check_writable`.
-    """
-    text = os.fspath(path)
-    if not text:
-        raise OutputError("''", "empty file name")
-    try:
-        return _inspect(text)
-    except OSError as exc:  # e.g. a name too long, a folder that cannot be searched
-        raise OutputError(text, exc.strerror or one_line(exc)) from exc
-
-
-def _inspect(text: str) -> tuple[Path, bool]:
-    p = Path(text)
-    if p.absolute().parts[1:2] in (("dev",), ("proc",)):  # /dev/stdout, /proc/self/fd/N
-        if p.is_dir() or not os.access(p, os.W_OK):
-            raise OutputError(text, "not a writable file")
-        return p, True
-    if p.is_symlink():  # replace the file the link points to, not the link
-        p = Path(os.path.realpath(p))
-    if p.is_dir():
-        raise OutputError(text, "is a directory")
-    if p.exists():
-        mode = p.stat().st_mode
-        if not stat.S_ISREG(mode):  # /dev/stdout, a FIFO: nothing to replace atomically
-            if not os.access(p, os.W_OK):
-                raise OutputError(text, "permission denied")
-            return p, True
-        if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(p, os.W_OK):
-            raise OutputError(text, "read-only file")
-    parent = p.parent
-    if not parent.exists():
-        raise OutputError(text, f"directory {parent} does not exist")
-    if not parent.is_dir():
-        raise OutputError(text, f"{parent} is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(text, f"permission denied: cannot create files in {parent}")
-    return p, False
-
-
-def check_writable(path: str | os.PathLike) -> Path:
-    """Fail early, before any work, when ``path`` clearly cannot be written.
-
-    Atomic replacement creates a temporary file next to ``path``, so its directory
-    must be writable. A file without any write permission bit is read-only on
-    purpose and is not replaced (not even by root). A symbolic link is followed;
-    a device, a FIFO and anything under ``/dev`` or ``/proc`` (``/dev/stdout``) are
-    written in place.
-
-    Returns:
-        ``path`` as a :class:`~pathlib.Path`.
-
-    Raises:
-        OutputError: empty path, ``path`` is a directory or a read-only file, its
-            directory is missing, not a directory or not writable.
-    """
-    _target(path)
-    return Path(path)
-
-
-def _new_file_mode(p: Path) -> int:
-    """Permission bits for the replacement: the old file's, else 0o666 minus the umask."""
-    with contextlib.suppress(FileNotFoundError):
-        return stat.S_IMODE(p.stat().st_mode)
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def write_atomic(
-    path: str | os.PathLike, data: str | bytes | Callable[[IO[bytes]], object]
-) -> Path:
-    """Write a file atomically: a temporary file in the same directory, then ``os.replace``.
-
-    A failed or interrupted write leaves the previous file (if any) intact and no
-    temporary file behind.
-
-    Args:
-        path: the file to write (checked by :func:`check_writable` first).
-        data: text (written as UTF-8), bytes, or a function that writes to the binary
-            file object it is given (e.g. ``lambda f: fig.savefig(f, format="png")``).
-
-    Returns:
-        ``path`` as a :class:`~pathlib.Path`.
-
-    Raises:
-        OutputError: the file cannot be written (the reason is the system's).
-    """
-    p, in_place = _target(path)
-
-    def fill(f: IO[bytes]) -> None:
-        if callable(data):
-            data(f)
-        else:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-        f.flush()
-
-    tmp: str | None = None
-    try:
-        if in_place:
-            with open(p, "wb") as f:
-                fill(f)
-            return Path(path)
-        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-        with os.fdopen(fd, "wb") as f:
-            fill(f)
-            os.fsync(f.fileno())
-        os.chmod(tmp, _new_file_mode(p))
-        os.replace(tmp, p)
-        tmp = None
-    except OSError as exc:
-        raise OutputError(os.fspath(path), exc.strerror or one_line(exc)) from exc
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-    return Path(path)
 
 
 # --------------------------------------------------------------------------- stdout

@@ -1,4 +1,4 @@
-"""Reading JSON or YAML documents with errors that name the file and the place.
+"""Reading JSON or YAML documents with errors that name the file and the place, and writing files.
 
 Every safeplan input file (scenario, scene, MoveIt PlanningScene, task,
 MotionPlanRequest) is read by :func:`read_document`, so the formats agree on
@@ -11,19 +11,30 @@ MotionPlanRequest) is read by :func:`read_document`, so the formats agree on
   its aliases cannot expand past ``TOL.max_document_nodes`` values.
 
 The numbers inside are then read by :mod:`safeplan.io.values`.
+
+Every file safeplan writes goes through :func:`write_atomic` (a temporary file in the
+same directory, then ``os.replace``), so a failed write leaves the previous file
+intact; :func:`check_writable` refuses an output that clearly cannot be written before
+any work is done. Both raise :class:`~safeplan.errors.OutputError`.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
 import re
+import stat
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import IO
 
-from safeplan.errors import InvalidInputError
+from safeplan.errors import InvalidInputError, OutputError
 from safeplan.io.values import short_repr
 from safeplan.tolerances import TOL
 
-__all__ = ["is_file", "read_document"]
+__all__ = ["check_writable", "is_file", "one_line", "read_document", "write_atomic"]
 
 _MB = 10**6  # messages give sizes in decimal megabytes
 #: a JSON string (possibly a key, then its colon) or a bracket, for locating duplicates
@@ -220,3 +231,131 @@ def is_file(path: str | Path) -> bool:
         return Path(path).is_file()
     except (OSError, ValueError):
         return False
+
+
+def one_line(text: object) -> str:
+    """``text`` on one line: runs of whitespace, newlines included, become one space."""
+    return " ".join(str(text).split())
+
+
+# ---------------------------------------------------------------------- output files
+def _target(path: str | os.PathLike) -> tuple[Path, bool]:
+    """The file to write for ``path`` and whether it is written in place (not replaced).
+
+    Raises:
+        OutputError: see :func:`check_writable`.
+    """
+    text = os.fspath(path)
+    if not text:
+        raise OutputError("''", "empty file name")
+    try:
+        return _inspect(text)
+    except OSError as exc:  # e.g. a name too long, a folder that cannot be searched
+        raise OutputError(text, exc.strerror or one_line(exc)) from exc
+
+
+def _inspect(text: str) -> tuple[Path, bool]:
+    p = Path(text)
+    if p.absolute().parts[1:2] in (("dev",), ("proc",)):  # /dev/stdout, /proc/self/fd/N
+        if p.is_dir() or not os.access(p, os.W_OK):
+            raise OutputError(text, "not a writable file")
+        return p, True
+    if p.is_symlink():  # replace the file the link points to, not the link
+        p = Path(os.path.realpath(p))
+    if p.is_dir():
+        raise OutputError(text, "is a directory")
+    if p.exists():
+        mode = p.stat().st_mode
+        if not stat.S_ISREG(mode):  # /dev/stdout, a FIFO: nothing to replace atomically
+            if not os.access(p, os.W_OK):
+                raise OutputError(text, "permission denied")
+            return p, True
+        if not mode & (stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH) or not os.access(p, os.W_OK):
+            raise OutputError(text, "read-only file")
+    parent = p.parent
+    if not parent.exists():
+        raise OutputError(text, f"directory {parent} does not exist")
+    if not parent.is_dir():
+        raise OutputError(text, f"{parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(text, f"permission denied: cannot create files in {parent}")
+    return p, False
+
+
+def check_writable(path: str | os.PathLike) -> Path:
+    """Fail early, before any work, when ``path`` clearly cannot be written.
+
+    Atomic replacement creates a temporary file next to ``path``, so its directory
+    must be writable. A file without any write permission bit is read-only on
+    purpose and is not replaced (not even by root). A symbolic link is followed;
+    a device, a FIFO and anything under ``/dev`` or ``/proc`` (``/dev/stdout``) are
+    written in place.
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        OutputError: empty path, ``path`` is a directory or a read-only file, its
+            directory is missing, not a directory or not writable.
+    """
+    _target(path)
+    return Path(path)
+
+
+def _new_file_mode(p: Path) -> int:
+    """Permission bits for the replacement: the old file's, else 0o666 minus the umask."""
+    with contextlib.suppress(FileNotFoundError):
+        return stat.S_IMODE(p.stat().st_mode)
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def write_atomic(
+    path: str | os.PathLike, data: str | bytes | Callable[[IO[bytes]], object]
+) -> Path:
+    """Write a file atomically: a temporary file in the same directory, then ``os.replace``.
+
+    A failed or interrupted write leaves the previous file (if any) intact and no
+    temporary file behind.
+
+    Args:
+        path: the file to write (checked by :func:`check_writable` first).
+        data: text (written as UTF-8), bytes, or a function that writes to the binary
+            file object it is given (e.g. ``lambda f: fig.savefig(f, format="png")``).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+
+    Raises:
+        OutputError: the file cannot be written (the reason is the system's).
+    """
+    p, in_place = _target(path)
+
+    def fill(f: IO[bytes]) -> None:
+        if callable(data):
+            data(f)
+        else:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        f.flush()
+
+    tmp: str | None = None
+    try:
+        if in_place:
+            with open(p, "wb") as f:
+                fill(f)
+            return Path(path)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+        with os.fdopen(fd, "wb") as f:
+            fill(f)
+            os.fsync(f.fileno())
+        os.chmod(tmp, _new_file_mode(p))
+        os.replace(tmp, p)
+        tmp = None
+    except OSError as exc:
+        raise OutputError(os.fspath(path), exc.strerror or one_line(exc)) from exc
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+    return Path(path)

@@ -83,7 +83,7 @@ def write_html(out: str | os.PathLike, subject, **kwargs) -> str:
         MissingExtraError: meshcat (extra ``view``) is not installed.
         OutputError: ``out`` cannot be written.
     """
-    from safeplan.cli.output import write_atomic
+    from safeplan.io.files import write_atomic
 
     text = html_text(subject, **kwargs)
     write_atomic(out, text)
