@@ -24,6 +24,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -40,11 +41,15 @@ FPS = 30
 
 def _meshcat():
     try:
-        import meshcat.animation as animation
-        import meshcat.commands as commands
-        import meshcat.geometry as geometry
-        import meshcat.path as mpath
-        import umsgpack
+        # meshcat's package root imports its zmq server, which pyzmq calls deprecated;
+        # no server is used here
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)
+            import meshcat.animation as animation
+            import meshcat.commands as commands
+            import meshcat.geometry as geometry
+            import meshcat.path as mpath
+            import umsgpack
     except ImportError as exc:
         raise MissingExtraError("the 3-D view (safeplan view, --html)", "view") from exc
     return animation, commands, geometry, mpath, umsgpack
