@@ -111,14 +111,10 @@ def large_mesh_child(n: int) -> dict:
 
 def _l_plate() -> Mesh:
     """A non-convex mesh: an L-shaped plate (coacd splits it into a few pieces)."""
-    xy = np.array([(0, 0), (0.1, 0), (0.1, 0.01), (0.01, 0.01), (0.01, 0.1), (0, 0.1)])
-    V = np.vstack([np.c_[xy, np.zeros(6)], np.c_[xy, np.full(6, 0.01)]])
-    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
-    F = [t[::-1] for t in cap] + [tuple(i + 6 for i in t) for t in cap]
-    for i in range(6):
-        j = (i + 1) % 6
-        F += [(i, j, j + 6), (i, j + 6, i + 6)]
-    return Mesh(V, np.array(F), source="L plate")
+    from safeplan.pose.synthetic import l_bracket_mesh
+
+    V, F = l_bracket_mesh(length=0.1, height=0.1, thickness=0.01, depth=0.01)
+    return Mesh(V, F, source="L plate")
 
 
 def decomp_child() -> dict:

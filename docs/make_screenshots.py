@@ -17,8 +17,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "safeplan" / "data" / "demo"
 MBM = ROOT / "tests" / "data" / "mbm" / "tabletop_panda"
@@ -59,22 +57,19 @@ def scenario_view():
 
 def mbm_view():
     """The plan view of the MotionBenchMaker fixture's tabletop/0001 (Panda, a can)."""
-    from safeplan.collision.scene import load_scene
-    from safeplan.evaluation.mbm.held import HELD_LINK, TOUCHING, held_object
-    from safeplan.evaluation.mbm.problems import placement_scene
-    from safeplan.io import Grasp, Task, read_motion_request
-    from safeplan.io.scenario import scenario_from_dict
+    from safeplan.evaluation.mbm.trial import placement_task
     from safeplan.pipeline import run_task
-    from safeplan.planning import RobotModel
     from safeplan.view import task_view
 
-    robot = RobotModel.builtin("panda")
-    full = load_scene(MBM / "scene0001.yaml", with_robot=True)
-    start, goal = read_motion_request(MBM / "request0001.yaml", robot.joint_names)
-    scene, _ = placement_scene(full, robot, goal)
-    held = held_object(np.random.default_rng(1), "can", 1e-3, float(np.radians(0.5)))
-    grasp = Grasp(HELD_LINK, held.shape, scenario_from_dict(held.scenario()), TOUCHING)
-    run = run_task(Task(robot, scene, grasp, start, goal, "RRTConnect", 5.0, 1))
+    # the campaign's own task for the fixture's tabletop/0001: a can, 1 mm / 0.5 deg
+    params = {
+        "scene": MBM / "scene0001.yaml",
+        "request": MBM / "request0001.yaml",
+        "seed": 1,
+        "object": "can",
+        "time_limit_s": 5.0,
+    }
+    run = run_task(placement_task(params).task)
     view = task_view(run.task, run, title="MotionBenchMaker tabletop/0001: plan view")
     return _looking_at_object(view, (0.35, -0.45, 0.3))
 

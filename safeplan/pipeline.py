@@ -98,13 +98,7 @@ class TaskRun:
             "guarantee": None,
             "object_pose_in_link": None,
             "sensed_obstacles": [
-                {
-                    "name": s.name,
-                    "guarantee": s.margins.polytope.guarantee,
-                    "nominal_position": s.bounds.nominal.position.tolist(),
-                    "nominal_rotation": s.bounds.nominal.rotation.tolist(),
-                }
-                for s in (self.task.scene.sensed if self.task.scene is not None else ())
+                s.as_dict() for s in (self.task.scene.sensed if self.task.scene is not None else ())
             ],
         }
         if self.grasp is not None:

@@ -8,18 +8,12 @@ import pytest
 from safeplan.adapters import coacd_
 from safeplan.geometry import Mesh, decomp_cache, meshes
 from safeplan.geometry.decomp_cache import decomposition_key, load_pieces, store_pieces
+from safeplan.pose.synthetic import l_bracket_mesh
 
 
 def _l_prism():
     """A watertight L-shaped plate (12 vertices, 20 triangles): coacd splits it."""
-    xy = np.array([(0, 0), (0.1, 0), (0.1, 0.01), (0.01, 0.01), (0.01, 0.1), (0, 0.1)])
-    V = np.vstack([np.c_[xy, np.zeros(6)], np.c_[xy, np.full(6, 0.01)]])
-    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
-    F = [t[::-1] for t in cap] + [tuple(i + 6 for i in t) for t in cap]
-    for i in range(6):
-        j = (i + 1) % 6
-        F += [(i, j, j + 6), (i, j + 6, i + 6)]
-    return V, np.array(F)
+    return l_bracket_mesh(length=0.1, height=0.1, thickness=0.01, depth=0.01)
 
 
 @pytest.fixture()

@@ -107,14 +107,9 @@ def test_check_with_a_huge_curved_obstacle_ends_with_its_verdict(
 # ------------------------------------------------- 2. convex decomposition is bounded
 def _thin_l_prism():
     """A watertight L-shaped plate, 0.1 m arms 1 cm thick (12 vertices, 20 triangles)."""
-    xy = np.array([(0, 0), (0.1, 0), (0.1, 0.01), (0.01, 0.01), (0.01, 0.1), (0, 0.1)])
-    V = np.vstack([np.c_[xy, np.zeros(6)], np.c_[xy, np.full(6, 0.01)]])
-    cap = [(0, 1, 2), (0, 2, 3), (0, 3, 4), (0, 4, 5)]
-    F = [t[::-1] for t in cap] + [tuple(i + 6 for i in t) for t in cap]
-    for i in range(6):
-        j = (i + 1) % 6
-        F += [(i, j, j + 6), (i, j + 6, i + 6)]
-    return V, np.array(F)
+    from safeplan.pose.synthetic import l_bracket_mesh
+
+    return l_bracket_mesh(length=0.1, height=0.1, thickness=0.01, depth=0.01)
 
 
 def test_a_thin_l_shape_is_decomposed_into_pieces_covering_it():

@@ -228,9 +228,8 @@ def sensed_lines(scene, mode: str | None = None) -> list[str]:
     """
     out = []
     for s in scene.sensed:
-        P = s.margins.polytope
         t = s.T_nominal[:3, 3] * 1e3
-        kind = "guaranteed" if P.guarantee == "rigorous" else "first-order (not guaranteed)"
+        kind = "guaranteed" if s.guarantee == "rigorous" else "first-order (not guaranteed)"
         hull = (
             f"swept hull of {len(s.swept.pieces)} piece(s), "
             f"{sum(len(p) for p in s.swept.pieces)} vertices"
@@ -251,23 +250,7 @@ def sensed_lines(scene, mode: str | None = None) -> list[str]:
 
 def sensed_json(scene) -> list[dict]:
     """The sensed obstacles of ``scene`` for a JSON document."""
-    out = []
-    for s in scene.sensed:
-        nom = s.bounds.nominal
-        out.append(
-            {
-                "name": s.name,
-                "sensing": s.sensing,
-                "features": len(s.bounds.features),
-                "guarantee": s.margins.polytope.guarantee,
-                "nominal_position": nom.position.tolist(),
-                "nominal_rotation": nom.rotation.tolist(),
-                "padding_m": float(s.margins.padding.padding_m),
-                "swept_pieces": len(s.swept.pieces),
-                "swept_vertices": sum(len(p) for p in s.swept.pieces),
-            }
-        )
-    return out
+    return [s.as_dict() for s in scene.sensed]
 
 
 def table_cell(value: float, width: int = 12, decimals: int = 4) -> str:

@@ -37,7 +37,6 @@ from safeplan.errors import (
     SafeplanError,
     UnboundedError,
 )
-from safeplan.geometry.meshes import Mesh
 from safeplan.geometry.obstacle import Obstacle
 from safeplan.geometry.primitives import Shape
 from safeplan.margins.directional import MarginModel
@@ -78,7 +77,7 @@ class SensedObstacle:
     @property
     def nominal(self) -> Obstacle:
         """The obstacle at its nominal pose (its own shape, not inflated)."""
-        return Obstacle(self.name, ((self.shape, np.eye(4)),), self.T_nominal)
+        return self.at_pose(self.T_nominal)
 
     @cached_property
     def swept(self) -> SweptHull:
@@ -107,18 +106,30 @@ class SensedObstacle:
             pieces = inflate(self.margins, mode).pieces
         return Obstacle(self.name, tuple((p, np.eye(4)) for p in pieces), self.T_nominal)
 
-    @cached_property
+    @property
     def swept_shapes(self) -> tuple[Shape, ...]:
         """The swept hull's pieces as convex meshes, obstacle frame at the nominal pose."""
-        return tuple(
-            Mesh.from_points(p, source=f"swept hull of sensed obstacle {self.name}")
-            for p in self.swept.pieces
-        )
+        return self.swept.shapes()
 
     @property
     def guarantee(self) -> str:
         """``"rigorous"`` or ``"first_order"``: what the obstacle's pose polytope guarantees."""
         return self.margins.polytope.guarantee
+
+    def as_dict(self) -> dict:
+        """JSON-ready summary: name, sensing file, guarantee, nominal pose, pad, hull size."""
+        nom = self.bounds.nominal
+        return {
+            "name": self.name,
+            "sensing": self.sensing,
+            "features": len(self.bounds.features),
+            "guarantee": self.guarantee,
+            "nominal_position": nom.position.tolist(),
+            "nominal_rotation": nom.rotation.tolist(),
+            "padding_m": float(self.margins.padding.padding_m),
+            "swept_pieces": len(self.swept.pieces),
+            "swept_vertices": sum(len(p) for p in self.swept.pieces),
+        }
 
     def at_pose(self, T_scene_obstacle: np.ndarray) -> Obstacle:
         """The obstacle's own shape at a given pose (for Monte Carlo re-checks)."""

@@ -276,23 +276,32 @@ def _visual_parts(robot, nodes: dict[str, int]) -> tuple[list, str]:
             assert v.vertices is not None and v.triangles is not None
             V, F = v.vertices, v.triangles
         raw.append((f"robot/{_node_name(body)}", v.joint, v.T_joint_geometry, V, F, v.link))
-    total = sum(len(r[4]) for r in raw)
-    cell = TOL.view_visual_cell_m
     meshes = [(r[3], r[4]) for r in raw]
+    total = sum(len(F) for _, F in meshes)
+    cell, used = TOL.view_visual_cell_m, 0.0  # used: the grid that made ``meshes``
     while total > TOL.view_visual_triangles and cell < 1.0:
-        meshes = [cluster_mesh(V, F, cell) for V, F in ((r[3], r[4]) for r in raw)]
+        meshes = [cluster_mesh(r[3], r[4], cell) for r in raw]
         total = sum(len(F) for _, F in meshes)
-        cell *= 2.0
+        cell, used = 2.0 * cell, cell
     out = []
     for (node, joint, T, _, _, link), (V, F) in zip(raw, meshes, strict=True):
         if not len(F):
             continue
         nodes.setdefault(node, joint)
         out.append((node, _apply(T, V), F, f"{link} (visual mesh)"))
-    if meshes is not None and cell > TOL.view_visual_cell_m:
-        simplified = f"visual meshes merged on a {1e3 * cell / 2:.0f} mm grid ({total} triangles)"
+    if used:
+        simplified = f"visual meshes merged on a {1e3 * used:.0f} mm grid ({total} triangles)"
         note = f"{note}; {simplified}" if note else simplified
     return out, note
+
+
+def _posed_meshes(obs) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``(V, F)`` of each part of an obstacle, placed in the scene frame."""
+    out = []
+    for p, T in obs.world_parts():
+        V, F = shape_mesh(p)
+        out.append((_apply(T, V), F))
+    return out
 
 
 def _obstacle_parts(scene, obs) -> list[ViewPart]:
@@ -300,15 +309,14 @@ def _obstacle_parts(scene, obs) -> list[ViewPart]:
     node = f"obstacles/{_node_name(obs.name)}"
     sensed = scene.sensed_obstacle(obs.name)
     shown = sensed.nominal if sensed is not None else obs
-    pieces = [(_apply(T, shape_mesh(p)[0]), shape_mesh(p)[1]) for p, T in shown.world_parts()]
+    pieces = _posed_meshes(shown)
     if not pieces:
         return []
     V, F = merge_meshes(pieces)
     label = f"obstacle {obs.name}" + (" (nominal pose)" if sensed is not None else "")
     out = [ViewPart(node, "shape", "obstacle", V, F, label)]
     if sensed is not None:
-        hull = [(_apply(T, shape_mesh(p)[0]), shape_mesh(p)[1]) for p, T in obs.world_parts()]
-        V, F = merge_meshes(hull)
+        V, F = merge_meshes(_posed_meshes(obs))
         text = f"obstacle {obs.name}: swept hull (every pose its sensing allows)"
         out.append(ViewPart(f"{node}_swept", "shape", "swept", V, F, text))
     return out
