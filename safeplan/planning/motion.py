@@ -158,21 +158,25 @@ class MotionCertifier:
         centres = [c[None, :3] for c in validity.sphere_centre]
         pts = [np.vstack([p, c]) for p, c in zip(validity.body_points, centres, strict=True)]
         self._radii_c = reach_radii(robot, validity.body_joint, pts, validity.body_pad)
-        self._mask_a = np.where(static[:, None], anc[a], anc[a] & ~anc[np.minimum(b, nm - 1)])
-        self._mask_b = np.where(static[:, None], False, anc[np.minimum(b, nm - 1)] & ~anc[a])
-        self._moving_b = ~static
-        self._anc = anc
+        self._static = static  # pair of a moving body and an obstacle
+        self._pa = a
+        self._anc = anc.astype(float)
         desc = _descendants(robot)
-        self._above = desc.astype(float)  # [i, j] = 1: joint i is above joint j
         # lower(j, k): the deeper of two joints on one chain (either, if not on one chain:
         # the mask then zeroes the term)
         idx = np.arange(robot.dof)
-        self._lower = np.where(desc, idx[None, :], idx[:, None])
-        self._G = self._radii_c[:, self._lower]  # (nm, dof, dof): Rc[b, lower(j, k)]
+        lower = np.where(desc, idx[None, :], idx[:, None])
+        both = anc[:, :, None] & anc[:, None, :]  # (nm, dof, dof): j and k both move b
+        # rate bounds of the centre's velocity and of the angular velocity, per body:
+        # |dv_c/dt| <= |D| G[b] |D| and |dw/dt| <= |D| H[b] |D| (see _local_motion)
+        G = np.where(both, self._radii_c[:, lower], 0.0)
+        H = np.where(both, desc[None].astype(float), 0.0)
+        dof = robot.dof
+        self._GH = np.concatenate([G.reshape(nm, dof * dof), H.reshape(nm, dof * dof)]).T
         self._axes = np.array([j.axis for j in robot.joints], dtype=float).reshape(-1, 3)
-        self._prismatic = np.array([j.kind == "prismatic" for j in robot.joints], dtype=bool)
+        # the local bounds are derived for revolute joints only
+        self._local_ok = not any(j.kind == "prismatic" for j in robot.joints)
         self._all_pairs = np.arange(validity.n_pairs)
-        self._zeros = np.zeros(validity.n_pairs, dtype=np.intp)
         self._cache: OrderedDict[bytes, _Node] = OrderedDict()
         self.motion_checks = 0
         self.evaluations = 0
@@ -234,18 +238,32 @@ class MotionCertifier:
                 states = self.validity.states(Q)
             else:
                 states = [self.validity.state(q) for q in Q]
-            level = []
-            for (n0, n1, Mf, idx), st in zip(split, states, strict=True):
+            mids = []
+            for (_, _, _, idx), st in zip(split, states, strict=True):
                 nm = _Node(st, slack)
                 if not self._free(nm, idx):
                     return False
-                half = 0.5 * Mf
-                if half.max() <= _LOCAL_FROM_M and st.joint_placements is not None:
-                    D = n1.state.q - n0.state.q
-                    J = st.joint_placements[None]
-                    half = np.minimum(
-                        half, self._local_motion(J, D[None], self._zeros[: idx.size], idx)
+                mids.append(nm)
+            # local bounds at the midpoints of short intervals, one batch for the level
+            local = {}
+            if self._local_ok:
+                local = {
+                    k: i
+                    for i, k in enumerate(
+                        k for k, it in enumerate(split) if it[2].max() <= 2.0 * _LOCAL_FROM_M
                     )
+                }
+            if local:
+                J = np.array([mids[k].state.joint_placements for k in local])
+                D = np.array([split[k][1].state.q - split[k][0].state.q for k in local])
+                S = self._body_motion(J, D)
+            level = []
+            for k, ((n0, n1, Mf, idx), nm) in enumerate(zip(split, mids, strict=True)):
+                half = 0.5 * Mf
+                i = local.get(k)
+                if i is not None:
+                    row = S[i]
+                    half = np.minimum(half, np.where(self._static[idx], row[self._pa[idx]], np.inf))
                 level.append((n0, nm, half, idx))
                 level.append((nm, n1, half, idx))
         return not few or self._bisect_few(few, budget)
@@ -455,34 +473,41 @@ class MotionCertifier:
             (k,) motion bound (m) of each entry's pair over either half of its interval.
         """
         out = np.full(len(pairs), np.inf)
-        v = self.validity
-        static = ~self._moving_b[pairs]
-        if self._prismatic.any() or not static.any():
+        static = self._static[pairs]
+        if not (self._local_ok and static.any()):
             return out
         e = np.flatnonzero(static)
-        rows, bodies = at[e], v.pair_a[pairs[e]]
-        Dk = D[rows] * self._anc[bodies]  # (k, dof): only the joints that move the body
-        Ak = np.abs(Dk)
-        Jr = J[rows]
-        axes = np.einsum("kjab,jb->kja", Jr[:, 1:, :3, :3], self._axes)  # (k, dof, 3)
-        Tb = Jr[np.arange(rows.size), v.body_joint[bodies]]  # (k, 4, 4)
-        c = np.einsum("kab,kb->ka", Tb[:, :3], v.sphere_centre[bodies])
-        w = c[:, None, :] - Jr[:, 1:, :3, 3]  # (k, dof, 3)
-        ax, ay, az = axes[..., 0], axes[..., 1], axes[..., 2]
-        wx, wy, wz = w[..., 0], w[..., 1], w[..., 2]
-        # v_c = sum_j D_j a_j x w_j, component by component (np.cross is slow on small arrays)
-        vx = np.einsum("kj,kj->k", Dk, ay * wz - az * wy)
-        vy = np.einsum("kj,kj->k", Dk, az * wx - ax * wz)
-        vz = np.einsum("kj,kj->k", Dk, ax * wy - ay * wx)
-        omega = np.einsum("kj,kjx->kx", Dk, axes)
-        dv = np.einsum("kj,kjl,kl->k", Ak, self._G[bodies], Ak)
-        dw = np.einsum("kj,jl,kl->k", Ak, self._above, Ak)
-        r = v.sphere_radius[bodies]
-        speed = np.sqrt(vx * vx + vy * vy + vz * vz)
-        speed += r * np.sqrt(np.einsum("kx,kx->k", omega, omega))
-        speed += 0.5 * (dv + r * dw)
-        out[e] = 0.5 * speed
+        out[e] = self._body_motion(J, D)[at[e], self.validity.pair_a[pairs[e]]]
         return out
+
+    def _body_motion(self, J: np.ndarray, D: np.ndarray) -> np.ndarray:
+        """:meth:`_local_motion` per (interval, moving body): (n, n_bodies) half-interval bounds.
+
+        The terms are summed per body, not per pair: with ``u_j = D_j a_j``,
+        ``w_b = sum_j anc[b, j] u_j`` and ``v_c = w_b x c_b - sum_j anc[b, j] (u_j x p_j)``.
+        """
+        v = self.validity
+        n, dof = D.shape
+        axes = np.matmul(J[:, 1:, :3, :3], self._axes[:, :, None])[..., 0]  # (n, dof, 3)
+        u = D[:, :, None] * axes
+        p = J[:, 1:, :3, 3]
+        w = np.empty((dof, n, 6))  # [u_j | u_j x p_j], joints first: one product for all bodies
+        w[:, :, :3] = u.transpose(1, 0, 2)
+        _cross_into(u, p, w[:, :, 3:].transpose(1, 0, 2))
+        s = np.matmul(self._anc, w.reshape(dof, -1)).reshape(-1, n, 6).transpose(1, 0, 2)
+        omega = s[..., :3]  # (n, nm, 3)
+        c = np.matmul(J[:, v.body_joint], v.sphere_centre[None, :, :, None])[:, :, :3, 0]
+        vc = np.empty_like(omega)
+        _cross_into(omega, c, vc)
+        vc -= s[..., 3:]
+        A = np.abs(D)
+        rates = np.matmul((A[:, :, None] * A[:, None, :]).reshape(n, -1), self._GH)
+        nm = omega.shape[1]
+        r = v.sphere_radius
+        speed = np.sqrt(np.einsum("nbx,nbx->nb", vc, vc))
+        speed += r * np.sqrt(np.einsum("nbx,nbx->nb", omega, omega))
+        speed += 0.5 * (rates[:, :nm] + r * rates[:, nm:])
+        return 0.5 * speed
 
     def _exact(self, node: _Node, idx: np.ndarray) -> None:
         """FCL distances at ``node`` for the pairs of ``idx`` not asked yet."""
@@ -589,6 +614,17 @@ def _descendants(robot) -> np.ndarray:
             D[j - 1, k - 1] = True
             j = robot.joints[j - 1].parent
     return D
+
+
+#: Levi-Civita symbol: ``einsum("ijk,...j,...k->...i", _EPS, a, b)`` is ``a x b``.
+_EPS = np.zeros((3, 3, 3))
+_EPS[0, 1, 2] = _EPS[1, 2, 0] = _EPS[2, 0, 1] = 1.0
+_EPS[0, 2, 1] = _EPS[2, 1, 0] = _EPS[1, 0, 2] = -1.0
+
+
+def _cross_into(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """``out[...] = a x b`` over the last axis (np.cross is slow on small arrays)."""
+    np.einsum("ijk,...j,...k->...i", _EPS, a, b, out=out)
 
 
 def _perp_norm(pts: np.ndarray, axis: np.ndarray) -> np.ndarray:
