@@ -28,6 +28,10 @@ class Tolerances:
         nominal_iters: iteration cap of the nonlinear least-squares refinement.
         vertex_round: decimals kept when deduplicating polytope vertices.
         max_vertex_rows: above this many rows, vertices are not enumerated (LPs instead).
+        kernel_contact_m: with the compiled planning kernels, a pair whose GJK distance
+            lower bound is at most this is in contact (a state check): FCL's own test
+            counts touching as contact; this adds a nanometre, the certifier's default
+            distance slack.
         lp_full_rows: above this many rows, the polytope's LPs are solved by row
             generation on a working set of rows (``adapters.highs_.RowGenerationLP``:
             the same optimum, HiGHS holding a few thousand rows instead of millions).
@@ -190,6 +194,7 @@ class Tolerances:
     vertex_round: int = 10
     max_vertex_rows: int = 20000
     lp_full_rows: int = 5000
+    kernel_contact_m: float = 1e-9
     rotation: float = 1e-6
     enclosure_round: float = 1e-12
     enclosure_floor: float = 1e-12

@@ -65,6 +65,10 @@ __all__ = ["CertificationSettings", "MotionCertifier", "reach_radii"]
 #: cheaper than that many FCL calls; below it, numpy's per-call overhead dominates).
 _FEW_PAIRS = 8
 
+#: :data:`_FEW_PAIRS` of the compiled path (kernel.py), where a GJK bound costs about what
+#: a new midpoint costs (measured best on MotionBenchMaker edges, among 1 to 64).
+_KERNEL_FEW_PAIRS = 4
+
 #: Intervals in one level of the few-pairs bisection from which the level is bisected
 #: vectorised (below it, numpy's per-call overhead costs more than it saves).
 _WIDE_LEVEL = 16
@@ -92,6 +96,9 @@ class CertificationSettings:
         max_evaluations: configurations evaluated for one edge before giving up (reject).
         cache_size: configurations whose body poses and distance bounds are kept for
             reuse (planners test many edges from the same tree node).
+        verdict_cache_size: edges whose verdict is kept (OMPL's path simplifier asks
+            for many edges more than once); the verdict of an edge is a function of
+            its two ends alone, so a repeated edge costs one dictionary lookup.
         clearance_tol_m: width to which :meth:`MotionCertifier.min_clearance` brackets
             the smallest distance along a segment (a path's ``min_clearance_m``).
     """
@@ -100,6 +107,7 @@ class CertificationSettings:
     min_motion_m: float = 1e-6
     max_evaluations: int = 20_000
     cache_size: int = 256
+    verdict_cache_size: int = 4096
     clearance_tol_m: float = 1e-5
 
 
@@ -173,11 +181,27 @@ class MotionCertifier:
         H = np.where(both, desc[None].astype(float), 0.0)
         dof = robot.dof
         self._GH = np.concatenate([G.reshape(nm, dof * dof), H.reshape(nm, dof * dof)]).T
+        self._local_arrays = (G, H)
         self._axes = np.array([j.axis for j in robot.joints], dtype=float).reshape(-1, 3)
         # the local bounds are derived for revolute joints only
         self._local_ok = not any(j.kind == "prismatic" for j in robot.joints)
         self._all_pairs = np.arange(validity.n_pairs)
         self._cache: OrderedDict[bytes, _Node] = OrderedDict()
+        self._verdicts: OrderedDict[bytes, bool] = OrderedDict()
+        # the compiled path (kernel.py), when the checker has one
+        self._kernel = validity.kernel
+        if self._kernel is not None:
+            from safeplan.planning import kernel
+
+            s = self.settings
+            params = [s.distance_slack_m, s.min_motion_m, float(s.max_evaluations)]
+            params += [float(_KERNEL_FEW_PAIRS), np.inf, 1.0 if self._local_ok else 0.0]
+            extra = {"G": G, "H": H, "W": W, "params": np.array(params), "anc": anc}
+            self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
+            self._kpairs = np.arange(validity.n_pairs, dtype=np.int64)
+            self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
+        #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
+        self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
         self.evaluations = 0
 
@@ -191,6 +215,22 @@ class MotionCertifier:
         self.motion_checks += 1
         if qb.tolist() < qa.tolist():
             qa, qb = qb, qa  # the same work, so the same verdict, in both directions
+        key = qa.tobytes() + qb.tobytes()
+        verdicts = self._verdicts
+        verdict = verdicts.get(key)
+        if verdict is not None:
+            verdicts.move_to_end(key)
+            return verdict
+        verdict = self._certify(qa, qb)
+        verdicts[key] = verdict
+        if len(verdicts) > self.settings.verdict_cache_size:
+            verdicts.popitem(last=False)
+        return verdict
+
+    def _certify(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """:meth:`check_motion` for ``qa`` <= ``qb`` (lexicographically), not cached."""
+        if self._kernel is not None:
+            return self._certify_compiled(qa, qb)
         na, nb = self._endpoint(qa), self._endpoint(qb)
         if not (na.free and nb.free):
             return False
@@ -267,6 +307,46 @@ class MotionCertifier:
                 level.append((n0, nm, half, idx))
                 level.append((nm, n1, half, idx))
         return not few or self._bisect_few(few, budget)
+
+    def _certify_compiled(self, qa: np.ndarray, qb: np.ndarray) -> bool:
+        """:meth:`_certify` by :func:`.kernel.certify_edge` (same bounds, compiled)."""
+        from safeplan.planning import kernel
+
+        ea, eb = self._compiled_end(qa), self._compiled_end(qb)
+        if not (ea[3] and eb[3]):
+            return False
+        k = self._kernel
+        assert k is not None
+        ok, n = kernel.certify_edge(
+            qa, ea[0], ea[1], ea[2], qb, eb[0], eb[1], eb[2], *self._kpack, self.kernel_stats
+        )
+        self.evaluations += int(n)
+        return bool(ok)
+
+    def _compiled_end(self, q: np.ndarray) -> tuple:
+        """An edge end for the kernel: (placements, bounds, exact flags, free), cached."""
+        from safeplan.planning import kernel
+
+        key = q.tobytes()
+        cache = self._kcache
+        end = cache.get(key)
+        if end is not None:
+            cache.move_to_end(key)
+            return end
+        k = self._kernel
+        assert k is not None
+        slack = self.settings.distance_slack_m
+        J = np.empty((q.shape[0] + 1, 4, 4))
+        bound = np.empty(self.validity.n_pairs)
+        exact = np.zeros(self.validity.n_pairs, dtype=np.bool_)
+        kernel.node_eval(q, *self._kpack, slack, J, bound)
+        dirs = np.zeros((self.validity.n_pairs, 5))
+        free = kernel.node_free(J, *self._kpack, slack, bound, exact, self._kpairs, dirs) >= 0
+        end = (J, bound, exact, free)
+        cache[key] = end
+        if len(cache) > self.settings.cache_size:
+            cache.popitem(last=False)
+        return end
 
     def min_clearance(
         self, qa: np.ndarray, qb: np.ndarray, upper: float = np.inf, budget: int | None = None

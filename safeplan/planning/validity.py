@@ -40,6 +40,7 @@ from safeplan.planning.bodies import (
     obstacle_pieces,
 )
 from safeplan.planning.robot_model import RobotModel
+from safeplan.tolerances import TOL
 
 __all__ = ["AttachedObject", "BodyState", "Obstacle", "ValidityChecker"]
 
@@ -185,15 +186,18 @@ class ValidityChecker:
         ns = len(named)
         self._obstacle_names = tuple(name for _, name, _ in named)
         o_list, R_list, h_list = [], [], []
+        world_vertices: list[np.ndarray | None] = []
         for _, _, piece in named:
             T = piece.T_frame_piece
             self._objects.append(fcl_.collision_object(piece.geometry, T))
             if piece.vertices is None:
                 lo = hi = np.zeros(3)
                 half = np.full(3, np.inf)
+                world_vertices.append(None)
             else:
                 lo, hi = piece.vertices.min(axis=0), piece.vertices.max(axis=0)
                 half = 0.5 * (hi - lo)
+                world_vertices.append(_apply(T, piece.vertices))
             o_list.append(T[:3, :3] @ (0.5 * (lo + hi)) + T[:3, 3])
             R_list.append(T[:3, :3])
             h_list.append(half)
@@ -267,6 +271,9 @@ class ValidityChecker:
         self._stamp = [0] * nm
         self._generation = 0
         self.state_checks = 0
+        self._obstacle_vertices = world_vertices
+        #: the compiled path's arrays (:mod:`.kernel`), or None (numpy and FCL only)
+        self.kernel = _kernel_model(self, world_vertices, o_list, R_list, h_list)
 
     # ------------------------------------------------------------------ queries
 
@@ -282,8 +289,17 @@ class ValidityChecker:
         return self.body_names[self._pa_list[p]], other
 
     def is_valid(self, q: np.ndarray) -> bool:
-        """True when no checked pair overlaps at ``q`` (trusted (dof,) array, in limits)."""
+        """True when no checked pair overlaps at ``q`` (trusted (dof,) array, in limits).
+
+        With the compiled kernels (:attr:`kernel`), a pair counts as overlapping when its
+        GJK distance bound is at most ``TOL.kernel_contact_m`` (FCL's test otherwise).
+        """
         self.state_checks += 1
+        k = self.kernel
+        if k is not None:
+            from safeplan.planning import kernel
+
+            return bool(kernel.is_free(q, *k.pack, TOL.kernel_contact_m))
         T, lb = self._place_bounds(q)
         candidates = np.flatnonzero(lb <= 0.0)
         if candidates.size == 0:
@@ -326,11 +342,14 @@ class ValidityChecker:
         """
         if J is None:
             J = self.robot.joint_placements(q)
+        if self.kernel is not None:
+            kb = self._kernel_bounds(J[None], np.zeros(len(pairs), dtype=np.int64), pairs, stop_at)
+            return None if kb is None else kb.tolist()
         self._generation += 1
         gen, stamp = self._generation, self._stamp
         objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
         bj, T_jb = self._bj_list, self._T_jb
-        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        set_pose = fcl_.set_pose
         out = []
         for p in pairs:
             a, b = pa[p], pb[p]
@@ -342,7 +361,7 @@ class ValidityChecker:
                 T = J[bj[b]] @ T_jb[b]
                 set_pose(objs[b], T[:3, :3], T[:3, 3])
                 stamp[b] = gen
-            d = dist(objs[a], objs[b])
+            d = self._fcl_lower_bound(p, J, J)
             if d <= stop_at:
                 return None
             out.append(d)
@@ -363,13 +382,15 @@ class ValidityChecker:
             pairs: (k,) pair index of each entry.
             stop_at: distance at or below which the answer is None.
         """
+        if self.kernel is not None:
+            return self._kernel_bounds(J, at, pairs, stop_at)
         a, b = self.pair_a[pairs], self.pair_b[pairs]
         Ta = J[at, self.body_joint[a]] @ self._T_jb[a]
         mov = b < self._nm
         bm = np.where(mov, b, 0)
         Tb = J[at, self.body_joint[bm]] @ self._T_jb[bm]
         objs = self._objects
-        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        set_pose = fcl_.set_pose
         out = np.empty(len(pairs))
         placed = [-1] * self._nm  # entry row each moving body was last placed at
         for e, (i, ia, ib, m) in enumerate(
@@ -381,7 +402,7 @@ class ValidityChecker:
             if m and placed[ib] != i:
                 set_pose(objs[ib], Tb[e, :3, :3], Tb[e, :3, 3])
                 placed[ib] = i
-            d = dist(objs[ia], objs[ib])
+            d = self._fcl_lower_bound(int(pairs[e]), J[i], J[i])
             if d <= stop_at:
                 return None
             out[e] = d
@@ -389,18 +410,31 @@ class ValidityChecker:
         return out
 
     def distances(self, state: BodyState, pairs: Sequence[int]) -> list[float]:
-        """Exact signed distances (m) of the given pairs at ``state`` (negative: overlap)."""
+        """Signed distances (m) of the given pairs at ``state`` (negative: overlap).
+
+        Each is a lower bound of the true signed distance (see :meth:`_fcl_lower_bound`),
+        tight to ~1e-10 of it; where a pair overlaps, FCL's penetration depth is reported.
+        """
         self._generation += 1
         T = state.T_world_body
-        objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
-        dist = fcl_.signed_distance
+        J = state.joint_placements
+        if J is None:
+            J = self.robot.joint_placements(state.q).copy()
+        pa, pb, nm = self._pa_list, self._pb_list, self._nm
+        bounds = None
+        if self.kernel is not None:
+            bounds = self._kernel_bounds(J[None], np.zeros(len(pairs), dtype=np.int64), pairs)
         out = []
-        for p in pairs:
+        for i, p in enumerate(pairs):
+            if bounds is not None and bounds[i] > 0.0:
+                out.append(float(bounds[i]))
+                continue
             a, b = pa[p], pb[p]
             self._place(a, T)
             if b < nm:
                 self._place(b, T)
-            out.append(dist(objs[a], objs[b]))
+            d = self._fcl_lower_bound(p, J, J)
+            out.append(d if bounds is None else min(d, 0.0))
         return out
 
     def distances_into(
@@ -411,11 +445,24 @@ class ValidityChecker:
         Stops at the first distance ``<= stop_at`` (a collision test needs no more) and
         returns False there; True when every pair was computed.
         """
+        J = state.joint_placements
+        if self.kernel is not None and J is not None:
+            idx = np.asarray(pairs, dtype=np.int64)
+            kd = np.empty(len(idx))
+            from safeplan.planning import kernel
+
+            n = kernel.pair_bounds(
+                J[None], np.zeros(len(idx), dtype=np.int64), idx, *self.kernel.pack, stop_at, kd
+            )
+            out[idx[:n]] = kd[:n]
+            return not (n and kd[n - 1] <= stop_at)
+        if J is None:
+            J = self.robot.joint_placements(state.q).copy()
         self._generation += 1
         gen, stamp = self._generation, self._stamp
         T = state.T_world_body
         objs, pa, pb, nm = self._objects, self._pa_list, self._pb_list, self._nm
-        dist, set_pose = fcl_.signed_distance, fcl_.set_pose
+        set_pose = fcl_.set_pose
         for p in pairs:
             a, b = pa[p], pb[p]
             if stamp[a] != gen:
@@ -424,11 +471,65 @@ class ValidityChecker:
             if b < nm and stamp[b] != gen:
                 set_pose(objs[b], T[b, :3, :3], T[b, :3, 3])
                 stamp[b] = gen
-            d = dist(objs[a], objs[b])
+            d = self._fcl_lower_bound(p, J, J)
             out[p] = d
             if d <= stop_at:
                 return False
         return True
+
+    def _kernel_bounds(
+        self, J: np.ndarray, at: np.ndarray, pairs, stop_at: float = -np.inf
+    ) -> np.ndarray | None:
+        """GJK lower bounds of ``pairs[e]`` at ``J[at[e]]`` (:func:`.kernel.pair_bounds`).
+
+        None as soon as one is ``<= stop_at``.
+        """
+        from safeplan.planning import kernel
+
+        assert self.kernel is not None
+        idx = np.asarray(pairs, dtype=np.int64)
+        out = np.empty(len(idx))
+        n = kernel.pair_bounds(
+            np.ascontiguousarray(J), np.asarray(at, dtype=np.int64), idx,
+            *self.kernel.pack, stop_at, out,
+        )  # fmt: skip
+        if n and out[n - 1] <= stop_at:
+            return None
+        return out
+
+    def _fcl_lower_bound(self, p: int, Ja: np.ndarray, Jb: np.ndarray) -> float:
+        """FCL's signed distance of pair ``p`` (bodies already placed), made a lower bound.
+
+        python-fcl's GJK between ``fcl.Convex`` hulls overestimates some distances
+        (measured: up to 1.5 mm between a 628-vertex swept hull and a Panda link, 0.3 mm
+        between a finger and a box). Where the pair is apart, the answer is therefore
+        capped by the gap of the two vertex sets along FCL's witness direction ``n``:
+        ``min_B n . y - max_A n . x`` is at most the distance for any unit ``n``, and
+        equals it when FCL is right. Opaque bodies (no vertices) keep FCL's answer.
+        """
+        a, b = self._pa_list[p], self._pb_list[p]
+        res = fcl_.distance(self._objects[a], self._objects[b])
+        d = float(res.distance_m)
+        if d <= 0.0:
+            return d
+        nrm = res.point_b - res.point_a
+        length = float(np.linalg.norm(nrm))
+        if length <= 0.0:
+            return 0.0
+        n = nrm / length
+        Ta = Ja[self._bj_list[a]]
+        top = float(np.max(self.body_points[a] @ (Ta[:3, :3].T @ n))) + n @ Ta[:3, 3]
+        top += self.body_pad[a]
+        if b < self._nm:
+            Tb = Jb[self._bj_list[b]]
+            low = float(np.min(self.body_points[b] @ (Tb[:3, :3].T @ n))) + n @ Tb[:3, 3]
+            low -= self.body_pad[b]
+        else:
+            W = self._obstacle_vertices[b - self._nm]
+            if W is None:
+                return d
+            low = float(np.min(W @ n))
+        return min(d, low - top)
 
     def clearance(self, q: np.ndarray) -> tuple[float, int]:
         """Smallest signed distance over all checked pairs at ``q``, and that pair's index.
@@ -575,6 +676,110 @@ class ValidityChecker:
                         f"{what}, fixed to the robot's base) overlaps obstacle "
                         f"{self._obstacle_names[k]!r} at every configuration"
                     )
+
+
+@dataclass(frozen=True, eq=False)
+class KernelModel:
+    """A checker's bodies, pairs and chain as the arrays of :mod:`.kernel`.
+
+    Attributes:
+        arrays: the named arrays (:data:`.kernel.FLOAT_LAYOUT`, :data:`.kernel.INT_LAYOUT`):
+            sphere centres and radii, pair bodies and broadphase radii, obstacle boxes,
+            body vertices in their joint frames and obstacle vertices in the world (with
+            their hull edge graphs), pads, and the chain (base, parents, joint
+            placements, axes, prismatic flags).
+        pack: ``(F, LF, I, LI)``, :func:`.kernel.pack` of ``arrays``.
+    """
+
+    arrays: dict
+    pack: tuple
+
+
+def _kernel_model(v: ValidityChecker, world_vertices, o_list, R_list, h_list) -> KernelModel | None:
+    """The kernel arrays of ``v``, or None when a body is opaque or numba is off."""
+    from safeplan.adapters import numba_
+
+    if not numba_.available() or any(w is None for w in world_vertices):
+        return None
+    from safeplan.planning import kernel
+
+    robot = v.robot
+    ns = len(world_vertices)
+    voff = np.concatenate([[0], np.cumsum([len(p) for p in v.body_points])]).astype(np.int64)
+    ooff = np.concatenate([[0], np.cumsum([len(w) for w in world_vertices])]).astype(np.int64)
+    vadj_off, vadj, vclimb = _edge_graphs(v.body_points, voff)
+    oadj_off, oadj, oclimb = _edge_graphs(world_vertices, ooff)
+    joints = robot.joints
+    base = robot.joint_placements(np.clip(np.zeros(robot.dof), robot.lower, robot.upper))[0]
+    arrays = {
+        "body_joint": v.body_joint,
+        "centre": v.sphere_centre[:, :3],
+        "pair_a": v.pair_a,
+        "pair_b": v.pair_b,
+        "rho": v._rho_pairs,
+        "obb_o": np.array(o_list, dtype=float).reshape(ns, 3),
+        "obb_R": np.array(R_list, dtype=float).reshape(ns, 3, 3),
+        "obb_h": np.array(h_list, dtype=float).reshape(ns, 3),
+        "verts": np.vstack(v.body_points),
+        "voff": voff,
+        "pad": v.body_pad,
+        "overts": np.vstack(world_vertices) if ns else np.zeros((0, 3)),
+        "ooff": ooff,
+        "ocentre": np.array([w.mean(axis=0) for w in world_vertices]).reshape(ns, 3),
+        "radius": v.sphere_radius,
+        "vadj_off": vadj_off,
+        "vadj": vadj,
+        "vclimb": vclimb,
+        "oadj_off": oadj_off,
+        "oadj": oadj,
+        "oclimb": oclimb,
+        "base": np.array(base, dtype=float),
+        "parent": np.array([j.parent for j in joints], dtype=np.int64),
+        "T_pj": np.array([j.T_parent_joint for j in joints], dtype=float).reshape(-1, 4, 4),
+        "axes": np.array([j.axis for j in joints], dtype=float).reshape(-1, 3),
+        "prismatic": np.array([j.kind == "prismatic" for j in joints]),
+    }
+    return KernelModel(arrays, kernel.pack(arrays))
+
+
+#: Vertex count from which the kernels' support function walks a hull's edge graph
+#: instead of scanning every vertex.
+_CLIMB_FROM = 24
+
+
+def _edge_graphs(point_sets, offsets: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hull edge graphs of the point sets, as the kernels' CSR arrays.
+
+    Returns ``(aoff, adj, climb)``: the neighbours of global vertex ``i`` are
+    ``adj[aoff[i]:aoff[i + 1]]``; ``climb[s]`` is True when set ``s`` has a graph (at
+    least ``_CLIMB_FROM`` points, all of them vertices of a full-dimensional hull: the
+    support function may then walk it, see ``kernel._support``).
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    total = int(offsets[-1])
+    neighbours: list[set[int]] = [set() for _ in range(total)]
+    climb = np.zeros(len(point_sets), dtype=np.bool_)
+    for s, pts in enumerate(point_sets):
+        if len(pts) < _CLIMB_FROM:
+            continue
+        try:
+            hull = ConvexHull(pts)
+        except QhullError:
+            continue
+        if len(hull.vertices) != len(pts):
+            continue  # a point inside the hull could not be walked from
+        base = int(offsets[s])
+        for tri in hull.simplices.tolist():
+            for i in range(3):
+                a, b = base + tri[i], base + tri[(i + 1) % 3]
+                neighbours[a].add(b)
+                neighbours[b].add(a)
+        climb[s] = True
+    aoff = np.zeros(total + 1, dtype=np.int64)
+    aoff[1:] = np.cumsum([len(n) for n in neighbours])
+    adj = np.array([j for n in neighbours for j in sorted(n)], dtype=np.int64)
+    return aoff, adj, climb
 
 
 def _apply(T: np.ndarray, pts: np.ndarray) -> np.ndarray:

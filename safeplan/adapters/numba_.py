@@ -1,0 +1,64 @@
+"""Thin adapter around numba: compile the planning stage's kernels, or say why not.
+
+numba compiles plain numpy-style Python functions to machine code. The planning
+stage's kernels (:mod:`safeplan.planning.kernel`) are written once as such
+functions; this module is the only one that imports numba. Compiled functions are
+cached on disk next to their module (numba's ``cache=True``; numba falls back to its
+own cache folder, or ``$NUMBA_CACHE_DIR``, when that is not writable), so the
+compilation (a few seconds) happens once per installation, not once per run.
+
+``SAFEPLAN_KERNEL=0`` in the environment turns the kernels off (the numpy path
+runs instead): for comparisons, and as a way out should a platform's numba fail.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+__all__ = ["available", "jit", "why_unavailable"]
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+_numba: Any
+try:
+    import numba as _numba
+except ImportError as exc:  # pragma: no cover - numba is a dependency
+    _numba = None
+    _IMPORT_ERROR = f"numba is not installed ({exc})"
+else:
+    _IMPORT_ERROR = ""
+
+
+def why_unavailable() -> str:
+    """Why the kernels are off (``""`` when they are on)."""
+    if os.environ.get("SAFEPLAN_KERNEL", "1").strip() in ("0", "off", "no", "false"):
+        return "turned off by SAFEPLAN_KERNEL"
+    return _IMPORT_ERROR
+
+
+def available() -> bool:
+    """True when compiled kernels can be used."""
+    return not why_unavailable()
+
+
+def jit(fn: F | None = None, *, inline: bool = False) -> Any:
+    """Compile ``fn`` lazily (on its first call), without fast-math, cached on disk.
+
+    ``inline=True`` (as ``@jit(inline=True)``) inlines the function into its compiled
+    callers: small helpers then cost no call (nor reference counting of the arrays
+    they are passed). Without numba the function is returned as it is (callers check
+    :func:`available` first: the plain-Python kernels are correct but far too slow).
+    """
+
+    def wrap(f: F) -> F:
+        if _numba is None:  # pragma: no cover
+            return f
+        options: dict[str, Any] = {"cache": True, "fastmath": False, "nogil": True}
+        if inline:
+            options["inline"] = "always"
+        compiled: F = _numba.njit(error_model="numpy", **options)(f)
+        return compiled
+
+    return wrap if fn is None else wrap(fn)

@@ -1,0 +1,804 @@
+"""Compiled kernels of the planning stage: FK, bounding volumes, distance bounds, certified edges.
+
+The numpy path (:mod:`.validity`, :mod:`.motion`) spends most of its time in Python
+and numpy call overhead: a configuration costs tens of microseconds whatever its
+arithmetic. These functions do the same work compiled (:mod:`safeplan.adapters.numba_`),
+on the same data, under the same rules, so that a certified edge costs about what a
+few discrete state checks cost.
+
+What they compute, and why it is sound:
+
+- :func:`forward_kinematics`: ``T_j = T_parent(j) @ T_parent_joint(j) @ X_j(q_j)``
+  (Rodrigues for revolute joints), as Pinocchio does (checked against it in the tests).
+- :func:`node_bounds`: the broadphase lower bounds of every pair, as
+  ``ValidityChecker._place_bounds``: a moving body's bounding sphere against an
+  obstacle's oriented box, or two spheres; ``<= 0`` says nothing.
+- :func:`pair_lower_bound`: a lower bound on the distance between the two convex
+  polytopes of a pair (body vertices in their joint frames, obstacle vertices in the
+  world), by GJK on their vertex sets. For ANY direction ``v != 0``, with ``w`` the
+  point of the Minkowski difference ``Z = A - B`` that minimises ``v . z`` (exact
+  support functions over the vertices), every point of ``Z`` satisfies ``v . z >= v .
+  w``, so the distance (the length of the shortest ``z``) is at least ``v . w / |v|``.
+  GJK only steers ``v`` towards the closest point of ``Z``; the bound's validity does
+  not depend on its simplex arithmetic, only on the supports. When the origin lies
+  in ``Z`` (the pair overlaps) every such bound is ``<= 0``. Pads (bodies given as
+  grown hulls) are subtracted.
+- :func:`certify_edge`: the certified motion check of :class:`.motion.MotionCertifier`
+  with the same bounds: a pair with distance lower bounds ``d0``, ``d1`` at an
+  interval's ends and motion bound ``m`` over it is free on the whole interval when
+  ``d0 + d1 > m``; ``m`` is the reach-radius bound ``W @ |dq|`` or, for body-vs-scene
+  pairs of a revolute chain, the smaller midpoint bound of
+  :meth:`.motion.MotionCertifier._local_motion` (same formula, :func:`_body_motion`).
+  Intervals are bisected breadth first; every midpoint is collision-checked on the
+  pairs still open; the edge is rejected on a collision, when a motion bound falls
+  below ``min_motion`` with a pair still open, or when the evaluation budget is spent.
+  Nothing is accepted on a sample.
+
+Every distance bound is used minus ``slack`` (as in the numpy path), and a pair whose
+bound minus slack is ``<= 0`` at a configuration counts as a collision there.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safeplan.adapters.numba_ import jit
+
+__all__ = [
+    "FLOAT_LAYOUT",
+    "INT_LAYOUT",
+    "certify_edge",
+    "forward_kinematics",
+    "gjk_lower_bound",
+    "is_free",
+    "node_bounds",
+    "node_eval",
+    "node_free",
+    "pack",
+    "pair_bounds",
+    "pair_lower_bound",
+]
+
+#: GJK iterations at most (polytopes converge in far fewer; the bound holds at any stop).
+_GJK_ITERATIONS = 64
+#: GJK stops once the gap between its upper and lower bound is below this fraction of
+#: the upper bound (a relative 1e-10 of a distance: well below any slack in use).
+_GJK_REL_GAP = 1e-10
+
+
+# ---------------------------------------------------------------------- kinematics
+@jit
+def forward_kinematics(q, base, parent, T_pj, axes, prismatic, J):
+    """Joint placements at ``q`` into ``J`` ((dof + 1, 4, 4); ``J[0]`` = ``base``)."""
+    dof = q.shape[0]
+    for a in range(4):
+        for b in range(4):
+            J[0, a, b] = base[a, b]
+    M = np.empty((4, 4))
+    for j in range(1, dof + 1):
+        P = J[parent[j - 1]]
+        T = T_pj[j - 1]
+        for a in range(4):
+            for b in range(4):
+                s = 0.0
+                for k in range(4):
+                    s += P[a, k] * T[k, b]
+                M[a, b] = s
+        x = q[j - 1]
+        ax, ay, az = axes[j - 1, 0], axes[j - 1, 1], axes[j - 1, 2]
+        out = J[j]
+        if prismatic[j - 1]:
+            for a in range(4):
+                for b in range(4):
+                    out[a, b] = M[a, b]
+            for a in range(3):
+                out[a, 3] += x * (M[a, 0] * ax + M[a, 1] * ay + M[a, 2] * az)
+            continue
+        c, s_ = math.cos(x), math.sin(x)
+        t = 1.0 - c
+        R00, R01, R02 = c + t * ax * ax, t * ax * ay - s_ * az, t * ax * az + s_ * ay
+        R10, R11, R12 = t * ax * ay + s_ * az, c + t * ay * ay, t * ay * az - s_ * ax
+        R20, R21, R22 = t * ax * az - s_ * ay, t * ay * az + s_ * ax, c + t * az * az
+        for a in range(3):
+            m0, m1, m2 = M[a, 0], M[a, 1], M[a, 2]
+            out[a, 0] = m0 * R00 + m1 * R10 + m2 * R20
+            out[a, 1] = m0 * R01 + m1 * R11 + m2 * R21
+            out[a, 2] = m0 * R02 + m1 * R12 + m2 * R22
+            out[a, 3] = M[a, 3]
+        out[3, 0] = 0.0
+        out[3, 1] = 0.0
+        out[3, 2] = 0.0
+        out[3, 3] = 1.0
+
+
+@jit(inline=True)
+def _centres(J, body_joint, centre, C):
+    """World centres of the bodies' bounding spheres into ``C`` ((nm, 3))."""
+    for b in range(body_joint.shape[0]):
+        T = J[body_joint[b]]
+        for a in range(3):
+            C[b, a] = T[a, 0] * centre[b, 0] + T[a, 1] * centre[b, 1] + T[a, 2] * centre[b, 2]
+            C[b, a] += T[a, 3]
+
+
+@jit
+def node_bounds(J, body_joint, centre, pair_a, pair_b, rho, obb_o, obb_R, obb_h, slack, out):
+    """Broadphase lower bound of every pair minus ``slack`` into ``out`` ((P,))."""
+    nm = body_joint.shape[0]
+    C = np.empty((nm, 3))
+    _centres(J, body_joint, centre, C)
+    for p in range(pair_a.shape[0]):
+        a, b = pair_a[p], pair_b[p]
+        if b < nm:
+            dx, dy, dz = C[a, 0] - C[b, 0], C[a, 1] - C[b, 1], C[a, 2] - C[b, 2]
+            out[p] = math.sqrt(dx * dx + dy * dy + dz * dz) - rho[p] - slack
+            continue
+        k = b - nm
+        dx, dy, dz = C[a, 0] - obb_o[k, 0], C[a, 1] - obb_o[k, 1], C[a, 2] - obb_o[k, 2]
+        s = 0.0
+        for i in range(3):
+            e = abs(dx * obb_R[k, 0, i] + dy * obb_R[k, 1, i] + dz * obb_R[k, 2, i]) - obb_h[k, i]
+            if e > 0.0:
+                s += e * e
+        out[p] = math.sqrt(s) - rho[p] - slack
+
+
+# ---------------------------------------------------------------------- distances
+@jit(inline=True)
+def _support(V, lo, hi, T, ux, uy, uz, w, aoff, adj, climb, at):
+    """Vertex of ``V[lo:hi]`` (frame ``T``) farthest along world ``u``, into ``w`` (world).
+
+    Returns its index. With ``climb`` the search walks the hull's edge graph
+    (``adj[aoff[i]:aoff[i + 1]]``: the neighbours of vertex ``i``) from vertex ``at``
+    to a vertex none of whose neighbours is farther along ``u``: on a convex
+    polytope's edge graph (or any graph containing it) that local maximum of a linear
+    function is the global one. Otherwise every vertex is scanned.
+    """
+    # direction in the vertices' frame: R^T u
+    lx = T[0, 0] * ux + T[1, 0] * uy + T[2, 0] * uz
+    ly = T[0, 1] * ux + T[1, 1] * uy + T[2, 1] * uz
+    lz = T[0, 2] * ux + T[1, 2] * uy + T[2, 2] * uz
+    if climb:
+        arg = at if lo <= at < hi else lo
+        best = V[arg, 0] * lx + V[arg, 1] * ly + V[arg, 2] * lz
+        moved = True
+        while moved:
+            moved = False
+            for e in range(aoff[arg], aoff[arg + 1]):
+                i = adj[e]
+                d = V[i, 0] * lx + V[i, 1] * ly + V[i, 2] * lz
+                if d > best:
+                    best, arg, moved = d, i, True
+    else:
+        best, arg = -np.inf, lo
+        for i in range(lo, hi):
+            d = V[i, 0] * lx + V[i, 1] * ly + V[i, 2] * lz
+            if d > best:
+                best, arg = d, i
+    for a in range(3):
+        w[a] = T[a, 0] * V[arg, 0] + T[a, 1] * V[arg, 1] + T[a, 2] * V[arg, 2] + T[a, 3]
+    return arg
+
+
+@jit(inline=True)
+def _dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@jit(inline=True)
+def _closest_triangle(a, b, c, v):
+    """Closest point of triangle abc to the origin into ``v``; mask of the vertices used."""
+    ab0, ab1, ab2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    ac0, ac1, ac2 = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    d1 = -(ab0 * a[0] + ab1 * a[1] + ab2 * a[2])
+    d2 = -(ac0 * a[0] + ac1 * a[1] + ac2 * a[2])
+    if d1 <= 0.0 and d2 <= 0.0:
+        v[0], v[1], v[2] = a[0], a[1], a[2]
+        return 1
+    d3 = -(ab0 * b[0] + ab1 * b[1] + ab2 * b[2])
+    d4 = -(ac0 * b[0] + ac1 * b[1] + ac2 * b[2])
+    if d3 >= 0.0 and d4 <= d3:
+        v[0], v[1], v[2] = b[0], b[1], b[2]
+        return 2
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        t = d1 / (d1 - d3)
+        v[0], v[1], v[2] = a[0] + t * ab0, a[1] + t * ab1, a[2] + t * ab2
+        return 3
+    d5 = -(ab0 * c[0] + ab1 * c[1] + ab2 * c[2])
+    d6 = -(ac0 * c[0] + ac1 * c[1] + ac2 * c[2])
+    if d6 >= 0.0 and d5 <= d6:
+        v[0], v[1], v[2] = c[0], c[1], c[2]
+        return 4
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        t = d2 / (d2 - d6)
+        v[0], v[1], v[2] = a[0] + t * ac0, a[1] + t * ac1, a[2] + t * ac2
+        return 5
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        v[0] = b[0] + t * (c[0] - b[0])
+        v[1] = b[1] + t * (c[1] - b[1])
+        v[2] = b[2] + t * (c[2] - b[2])
+        return 6
+    den = va + vb + vc
+    if den == 0.0:  # degenerate triangle: keep its first edge
+        v[0], v[1], v[2] = a[0], a[1], a[2]
+        return 1
+    s, t = vb / den, vc / den
+    v[0] = a[0] + s * ab0 + t * ac0
+    v[1] = a[1] + s * ab1 + t * ac1
+    v[2] = a[2] + s * ab2 + t * ac2
+    return 7
+
+
+@jit(inline=True)
+def _reduce(S, n, v):
+    """Closest point of the simplex ``S[:n]`` to the origin into ``v``.
+
+    The simplex is reduced in place to the vertices that support that point. Returns
+    the new size (0: the origin lies in the simplex).
+    """
+    if n == 1:
+        v[0], v[1], v[2] = S[0, 0], S[0, 1], S[0, 2]
+        return 1
+    if n == 2:
+        a, b = S[0], S[1]
+        e0, e1, e2 = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+        ee = e0 * e0 + e1 * e1 + e2 * e2
+        t = -(a[0] * e0 + a[1] * e1 + a[2] * e2) / ee if ee > 0.0 else 0.0
+        if t <= 0.0:
+            v[0], v[1], v[2] = a[0], a[1], a[2]
+            return 1
+        if t >= 1.0:
+            v[0], v[1], v[2] = b[0], b[1], b[2]
+            S[0, 0], S[0, 1], S[0, 2] = b[0], b[1], b[2]
+            return 1
+        v[0], v[1], v[2] = a[0] + t * e0, a[1] + t * e1, a[2] + t * e2
+        return 2
+    if n == 3:
+        return _keep_triangle(S, 0, 1, 2, _closest_triangle(S[0], S[1], S[2], v))
+    # tetrahedron: the origin inside, or the closest of the faces it lies outside of
+    faces = ((0, 1, 2, 3), (0, 1, 3, 2), (0, 2, 3, 1), (1, 2, 3, 0))
+    best = np.inf
+    bi = -1
+    bmask = 0
+    tmp = np.empty(3)
+    bv = np.empty(3)
+    for f in range(4):
+        i, j, k, o = faces[f]
+        a, b, c, d = S[i], S[j], S[k], S[o]
+        n0 = (b[1] - a[1]) * (c[2] - a[2]) - (b[2] - a[2]) * (c[1] - a[1])
+        n1 = (b[2] - a[2]) * (c[0] - a[0]) - (b[0] - a[0]) * (c[2] - a[2])
+        n2 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+        sp = -(a[0] * n0 + a[1] * n1 + a[2] * n2)
+        sd = (d[0] - a[0]) * n0 + (d[1] - a[1]) * n1 + (d[2] - a[2]) * n2
+        if sd != 0.0 and sp * sd >= 0.0:
+            continue  # the origin is on the fourth vertex's side of this face
+        mask = _closest_triangle(a, b, c, tmp)
+        dd = tmp[0] * tmp[0] + tmp[1] * tmp[1] + tmp[2] * tmp[2]
+        if dd < best:
+            best, bi, bmask = dd, f, mask
+            bv[0], bv[1], bv[2] = tmp[0], tmp[1], tmp[2]
+    if bi < 0:
+        v[0], v[1], v[2] = 0.0, 0.0, 0.0
+        return 0
+    v[0], v[1], v[2] = bv[0], bv[1], bv[2]
+    i, j, k, _ = faces[bi]
+    return _keep_triangle(S, i, j, k, bmask)
+
+
+@jit(inline=True)
+def _keep_triangle(S, i, j, k, mask):
+    """Keep the vertices of triangle (i, j, k) of ``S`` that ``mask`` names, at the front."""
+    a0, a1, a2 = S[i, 0], S[i, 1], S[i, 2]
+    b0, b1, b2 = S[j, 0], S[j, 1], S[j, 2]
+    c0, c1, c2 = S[k, 0], S[k, 1], S[k, 2]
+    if mask == 1:
+        S[0, 0], S[0, 1], S[0, 2] = a0, a1, a2
+        return 1
+    if mask == 2:
+        S[0, 0], S[0, 1], S[0, 2] = b0, b1, b2
+        return 1
+    if mask == 4:
+        S[0, 0], S[0, 1], S[0, 2] = c0, c1, c2
+        return 1
+    if mask == 3:
+        S[0, 0], S[0, 1], S[0, 2] = a0, a1, a2
+        S[1, 0], S[1, 1], S[1, 2] = b0, b1, b2
+        return 2
+    if mask == 5:
+        S[0, 0], S[0, 1], S[0, 2] = a0, a1, a2
+        S[1, 0], S[1, 1], S[1, 2] = c0, c1, c2
+        return 2
+    if mask == 6:
+        S[0, 0], S[0, 1], S[0, 2] = b0, b1, b2
+        S[1, 0], S[1, 1], S[1, 2] = c0, c1, c2
+        return 2
+    S[0, 0], S[0, 1], S[0, 2] = a0, a1, a2
+    S[1, 0], S[1, 1], S[1, 2] = b0, b1, b2
+    S[2, 0], S[2, 1], S[2, 2] = c0, c1, c2
+    return 3
+
+
+@jit
+def gjk_lower_bound(VA, la, ha, aa, ja, ca, TA, VB, lb_, hb, ab, jb, cb, TB, v, st):
+    """Lower bound on the distance between two convex vertex sets, by GJK from direction ``v``.
+
+    The sets are the vertices ``VA[la:ha]`` (frame ``TA``, hull edge graph ``aa``,
+    ``ja``, walked when ``ca``: see :func:`_support`) and ``VB[lb_:hb]`` (``TB``,
+    ``ab``, ``jb``, ``cb``). ``v`` (3,), any nonzero vector from B towards A, is
+    overwritten with the last search direction (a good start for the same pair at a
+    nearby configuration). ``st`` (2,): the vertices the support walks start from
+    (indices, as floats; out of range: the first vertex), overwritten with the last
+    support vertices.
+    """
+    S = np.empty((4, 3))
+    sa = np.empty(3)
+    sb = np.empty(3)
+    if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
+        v[0] = 1.0
+    ia, ib = int(st[0]), int(st[1])
+    n = 0
+    lower = -np.inf
+    for _ in range(_GJK_ITERATIONS):
+        ia = _support(VA, la, ha, TA, -v[0], -v[1], -v[2], sa, aa, ja, ca, ia)
+        ib = _support(VB, lb_, hb, TB, v[0], v[1], v[2], sb, ab, jb, cb, ib)
+        w0, w1, w2 = sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]
+        vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        vw = v[0] * w0 + v[1] * w1 + v[2] * w2
+        bound = vw / math.sqrt(vv)
+        if bound > lower:
+            lower = bound
+        if vv - vw <= _GJK_REL_GAP * vv:
+            break
+        S[n, 0], S[n, 1], S[n, 2] = w0, w1, w2
+        k0, k1, k2 = v[0], v[1], v[2]
+        n = _reduce(S, n + 1, v)
+        if n == 0 or (v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0):
+            # the origin is in the Minkowski difference (the pair overlaps): keep the
+            # last direction as the next start
+            v[0], v[1], v[2] = k0, k1, k2
+            break
+    st[0], st[1] = ia, ib
+    return lower
+
+
+_I4 = np.eye(4)
+
+
+@jit
+def pair_lower_bound(p, J, m, dirs):
+    """:func:`gjk_lower_bound` of pair ``p`` at joint placements ``J``, pads subtracted.
+
+    ``m`` is the model tuple an entry point unpacks (:func:`_model`); ``dirs`` ((P, 5))
+    keeps each pair's GJK search state: its last direction (zeros: start from the
+    centres) and its last support vertices (see :func:`gjk_lower_bound`).
+    """
+    body_joint, centre, pair_a, pair_b = m[0], m[1], m[2], m[3]
+    verts, voff, pad, overts, ooff, ocentre = m[8], m[9], m[10], m[11], m[12], m[13]
+    vadj_off, vadj, vclimb, oadj_off, oadj, oclimb = m[15], m[16], m[17], m[18], m[19], m[20]
+    nm = body_joint.shape[0]
+    a, b = pair_a[p], pair_b[p]
+    TA = J[body_joint[a]]
+    v = dirs[p, :3]
+    st = dirs[p, 3:]
+    if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
+        for i in range(3):
+            v[i] = TA[i, 0] * centre[a, 0] + TA[i, 1] * centre[a, 1] + TA[i, 2] * centre[a, 2]
+            v[i] += TA[i, 3]
+        if b < nm:
+            TB = J[body_joint[b]]
+            for i in range(3):
+                c = TB[i, 0] * centre[b, 0] + TB[i, 1] * centre[b, 1] + TB[i, 2] * centre[b, 2]
+                v[i] -= c + TB[i, 3]
+        else:
+            for i in range(3):
+                v[i] -= ocentre[b - nm, i]
+    la, ha, ca = voff[a], voff[a + 1], vclimb[a]
+    if b < nm:
+        d = gjk_lower_bound(
+            verts, la, ha, vadj_off, vadj, ca, TA,
+            verts, voff[b], voff[b + 1], vadj_off, vadj, vclimb[b], J[body_joint[b]], v, st,
+        )  # fmt: skip
+        return d - pad[a] - pad[b]
+    k = b - nm
+    d = gjk_lower_bound(
+        verts, la, ha, vadj_off, vadj, ca, TA,
+        overts, ooff[k], ooff[k + 1], oadj_off, oadj, oclimb[k], _I4, v, st,
+    )  # fmt: skip
+    return d - pad[a]
+
+
+@jit
+def _pair_bounds(Jn, at, pairs, m, stop_at, out):
+    """:func:`pair_lower_bound` of ``pairs[e]`` at placements ``Jn[at[e]]`` into ``out[e]``.
+
+    Stops at the first bound ``<= stop_at`` and returns how many were computed.
+    """
+    dirs = np.zeros((m[2].shape[0], 5))
+    for e in range(pairs.shape[0]):
+        p = pairs[e]
+        dirs[p, 0] = dirs[p, 1] = dirs[p, 2] = 0.0
+        out[e] = pair_lower_bound(p, Jn[at[e]], m, dirs)
+        if out[e] <= stop_at:
+            return e + 1
+    return pairs.shape[0]
+
+
+@jit
+def _node_eval(q, m, kin, slack, J, bound):
+    """FK and broadphase bounds (minus ``slack``) at ``q`` into ``J`` and ``bound``."""
+    forward_kinematics(q, kin[0], kin[1], kin[2], kin[3], kin[4], J)
+    node_bounds(J, m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], slack, bound)
+
+
+@jit
+def _node_free(J, m, slack, bound, exact, pairs, dirs):
+    """-1 when a pair of ``pairs`` overlaps at ``J``, else the number of GJK bounds computed.
+
+    Pairs whose bound is ``<= 0`` and not exact yet get their GJK bound (minus
+    ``slack``); the node is in collision when one of those is still ``<= 0``.
+    """
+    n = 0
+    for i in range(pairs.shape[0]):
+        p = pairs[i]
+        if bound[p] > 0.0 or exact[p]:
+            if bound[p] <= 0.0:
+                return -1
+            continue
+        bound[p] = pair_lower_bound(p, J, m, dirs) - slack
+        exact[p] = True
+        n += 1
+        if bound[p] <= 0.0:
+            return -1
+    return n
+
+
+@jit
+def _is_free(q, m, kin, slack):
+    """State validity at ``q``: no pair's distance bound (minus ``slack``) is ``<= 0``."""
+    P = m[2].shape[0]
+    J = np.empty((q.shape[0] + 1, 4, 4))
+    bound = np.empty(P)
+    _node_eval(q, m, kin, slack, J, bound)
+    dirs = np.zeros((P, 5))
+    for p in range(P):
+        if bound[p] <= 0.0:
+            if pair_lower_bound(p, J, m, dirs) - slack <= 0.0:
+                return False
+    return True
+
+
+# ---------------------------------------------------------------------- certified edges
+@jit
+def _body_motion(J, D, loc, body_joint, centre, radius, out):
+    """Half-interval motion bound of every moving body from the midpoint placements ``J``.
+
+    The formula of :meth:`safeplan.planning.motion.MotionCertifier._local_motion`
+    (``loc`` = (joint axes, ancestor mask, G, H)), per body.
+    """
+    axes, anc, G, H = loc[0], loc[1], loc[2], loc[3]
+    dof = D.shape[0]
+    nm = body_joint.shape[0]
+    U = np.empty((dof, 3))
+    UP = np.empty((dof, 3))
+    for j in range(dof):
+        T = J[j + 1]
+        a0 = T[0, 0] * axes[j, 0] + T[0, 1] * axes[j, 1] + T[0, 2] * axes[j, 2]
+        a1 = T[1, 0] * axes[j, 0] + T[1, 1] * axes[j, 1] + T[1, 2] * axes[j, 2]
+        a2 = T[2, 0] * axes[j, 0] + T[2, 1] * axes[j, 1] + T[2, 2] * axes[j, 2]
+        u0, u1, u2 = D[j] * a0, D[j] * a1, D[j] * a2
+        p0, p1, p2 = T[0, 3], T[1, 3], T[2, 3]
+        U[j, 0], U[j, 1], U[j, 2] = u0, u1, u2
+        UP[j, 0] = u1 * p2 - u2 * p1
+        UP[j, 1] = u2 * p0 - u0 * p2
+        UP[j, 2] = u0 * p1 - u1 * p0
+    A = np.abs(D)
+    for b in range(nm):
+        w0 = w1 = w2 = s0 = s1 = s2 = 0.0
+        for j in range(dof):
+            if anc[b, j]:
+                w0 += U[j, 0]
+                w1 += U[j, 1]
+                w2 += U[j, 2]
+                s0 += UP[j, 0]
+                s1 += UP[j, 1]
+                s2 += UP[j, 2]
+        T = J[body_joint[b]]
+        c0 = T[0, 0] * centre[b, 0] + T[0, 1] * centre[b, 1] + T[0, 2] * centre[b, 2] + T[0, 3]
+        c1 = T[1, 0] * centre[b, 0] + T[1, 1] * centre[b, 1] + T[1, 2] * centre[b, 2] + T[1, 3]
+        c2 = T[2, 0] * centre[b, 0] + T[2, 1] * centre[b, 1] + T[2, 2] * centre[b, 2] + T[2, 3]
+        v0 = w1 * c2 - w2 * c1 - s0
+        v1 = w2 * c0 - w0 * c2 - s1
+        v2 = w0 * c1 - w1 * c0 - s2
+        dv = 0.0
+        dw = 0.0
+        for j in range(dof):
+            if A[j] == 0.0:
+                continue
+            for k in range(dof):
+                dv += A[j] * A[k] * G[b, j, k]
+                dw += A[j] * A[k] * H[b, j, k]
+        r = radius[b]
+        speed = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+        speed += r * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        speed += 0.5 * (dv + r * dw)
+        out[b] = 0.5 * speed
+
+
+@jit(inline=True)
+def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params, stats):
+    """Certified check of the segment ``q0 -> q1`` whose ends are known free.
+
+    ``J*``, ``b*``, ``x*``: the ends' joint placements, bounds (minus slack) and
+    exact flags (updated in place: exact distances found at the ends are kept by the
+    caller's cache). ``params`` = (slack, min_motion, max_evaluations, few_pairs,
+    local_from_m, use_local). ``stats`` ((3,) int64) counts GJK bounds, nodes and
+    intervals. Returns ``(verdict, evaluations)``.
+    """
+    slack, min_motion = params[0], params[1]
+    budget = int(params[2])
+    few = int(params[3])
+    local_from, use_local = params[4], params[5] > 0.0
+    body_joint, centre, pair_a, radius = m[0], m[1], m[2], m[14]
+    P = pair_a.shape[0]
+    dof = q0.shape[0]
+    nm = body_joint.shape[0]
+    # nodes: q, placements, bounds, exact flags (grown by doubling)
+    cap = 16
+    NQ = np.empty((cap, dof))
+    NJ = np.empty((cap, dof + 1, 4, 4))
+    NB = np.empty((cap, P))
+    NX = np.zeros((cap, P), dtype=np.bool_)
+    NQ[0], NJ[0], NB[0], NX[0] = q0, J0, b0, x0
+    NQ[1], NJ[1], NB[1], NX[1] = q1, J1, b1, x1
+    nodes = 2
+    # open entries (pair, motion bound) of every interval, in one pool
+    D = q1 - q0
+    Aabs = np.abs(D)
+    ecap = P + 64
+    EP = np.empty(ecap, dtype=np.int64)
+    EM = np.empty(ecap)
+    ne = 0
+    for p in range(P):
+        mp = 0.0
+        for j in range(dof):
+            mp += W[p, j] * Aabs[j]
+        if b0[p] + b1[p] <= mp:
+            EP[ne] = p
+            EM[ne] = mp
+            ne += 1
+    if ne == 0:
+        return True, 0
+    # intervals: end nodes, entries [start, start + count)
+    icap = 64
+    I0 = np.empty(icap, dtype=np.int64)
+    I1 = np.empty(icap, dtype=np.int64)
+    IS = np.empty(icap, dtype=np.int64)
+    IC = np.empty(icap, dtype=np.int64)
+    I0[0], I1[0], IS[0], IC[0] = 0, 1, 0, ne
+    head, tail = 0, 1
+    evaluations = 0
+    keep = np.empty(P, dtype=np.int64)
+    keepm = np.empty(P)
+    dirs = np.zeros((P, 5))
+    speed = np.empty(nm)
+    ok = True
+    while head < tail:
+        n0, n1, st, cnt = I0[head], I1[head], IS[head], IC[head]
+        head += 1
+        stats[2] += 1
+        B0, B1 = NB[n0], NB[n1]
+        k = 0
+        mmax = 0.0
+        for e in range(st, st + cnt):
+            p = EP[e]
+            if B0[p] + B1[p] <= EM[e]:
+                keep[k] = p
+                keepm[k] = EM[e]
+                k += 1
+        if k == 0:
+            continue
+        mmin = np.inf
+        for i in range(k):
+            mmin = min(mmin, keepm[i])
+        if k <= few or 0.5 * mmin < min_motion:
+            # exact bounds at both ends for the open pairs, then test again
+            for side in range(2):
+                nd = n0 if side == 0 else n1
+                for i in range(k):
+                    p = keep[i]
+                    if not NX[nd, p]:
+                        NB[nd, p] = pair_lower_bound(p, NJ[nd], m, dirs) - slack
+                        NX[nd, p] = True
+                        stats[0] += 1
+            k2 = 0
+            for i in range(k):
+                p = keep[i]
+                if NB[n0, p] + NB[n1, p] <= keepm[i]:
+                    keep[k2] = p
+                    keepm[k2] = keepm[i]
+                    k2 += 1
+            k = k2
+            if k == 0:
+                continue
+            mmin = np.inf
+            for i in range(k):
+                mmin = min(mmin, keepm[i])
+            if 0.5 * mmin < min_motion:
+                ok = False
+                break
+        evaluations += 1
+        if evaluations > budget:
+            ok = False
+            break
+        # the midpoint
+        if nodes == cap:
+            cap *= 2
+            NQ2 = np.empty((cap, dof))
+            NJ2 = np.empty((cap, dof + 1, 4, 4))
+            NB2 = np.empty((cap, P))
+            NX2 = np.zeros((cap, P), dtype=np.bool_)
+            NQ2[:nodes], NJ2[:nodes], NB2[:nodes], NX2[:nodes] = NQ, NJ, NB, NX
+            NQ, NJ, NB, NX = NQ2, NJ2, NB2, NX2
+        nmid = nodes
+        nodes += 1
+        for j in range(dof):
+            NQ[nmid, j] = 0.5 * (NQ[n0, j] + NQ[n1, j])
+        _node_eval(NQ[nmid], m, kin, slack, NJ[nmid], NB[nmid])
+        NX[nmid, :] = False
+        found = _node_free(NJ[nmid], m, slack, NB[nmid], NX[nmid], keep[:k], dirs)
+        stats[1] += 1
+        if found < 0:
+            ok = False
+            break
+        stats[0] += found
+        for i in range(k):
+            mmax = max(mmax, keepm[i])
+        local = use_local and 0.5 * mmax <= local_from
+        if local:
+            Dm = NQ[n1] - NQ[n0]
+            _body_motion(NJ[nmid], Dm, loc, body_joint, centre, radius, speed)
+        # the children share one set of entries
+        if ne + k > ecap:
+            ecap = 2 * (ne + k)
+            EP2 = np.empty(ecap, dtype=np.int64)
+            EM2 = np.empty(ecap)
+            EP2[:ne], EM2[:ne] = EP[:ne], EM[:ne]
+            EP, EM = EP2, EM2
+        for i in range(k):
+            p = keep[i]
+            half = 0.5 * keepm[i]
+            if local and static[p]:
+                half = min(half, speed[pair_a[p]])
+            EP[ne + i] = p
+            EM[ne + i] = half
+        if tail + 2 > icap:
+            icap *= 2
+            I02 = np.empty(icap, dtype=np.int64)
+            I12 = np.empty(icap, dtype=np.int64)
+            IS2 = np.empty(icap, dtype=np.int64)
+            IC2 = np.empty(icap, dtype=np.int64)
+            I02[:tail], I12[:tail] = I0[:tail], I1[:tail]
+            IS2[:tail], IC2[:tail] = IS[:tail], IC[:tail]
+            I0, I1, IS, IC = I02, I12, IS2, IC2
+        I0[tail], I1[tail], IS[tail], IC[tail] = n0, nmid, ne, k
+        I0[tail + 1], I1[tail + 1], IS[tail + 1], IC[tail + 1] = nmid, n1, ne, k
+        tail += 2
+        ne += k
+    # keep what was learnt at the ends
+    b0[:] = NB[0]
+    x0[:] = NX[0]
+    b1[:] = NB[1]
+    x1[:] = NX[1]
+    return ok, evaluations
+
+
+# ---------------------------------------------------------------------- entry points
+# Every array a kernel needs travels in two flat arrays (float64 and int64) with a
+# layout table each (rows: offset, three dimensions): passing a few arrays from Python
+# costs a few microseconds less per call than passing forty.
+
+#: Float arrays of a pack, in order (the certifier's four extra ones last).
+FLOAT_LAYOUT = (
+    "centre", "rho", "obb_o", "obb_R", "obb_h", "verts", "pad", "overts", "ocentre",
+    "radius", "base", "T_pj", "axes", "G", "H", "W", "params",
+)  # fmt: skip
+#: Integer (and boolean) arrays of a pack, in order.
+INT_LAYOUT = (
+    "body_joint", "pair_a", "pair_b", "voff", "ooff", "vadj_off", "vadj", "vclimb",
+    "oadj_off", "oadj", "oclimb", "parent", "prismatic", "anc", "static",
+)  # fmt: skip
+
+
+def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(F, LF, N, LN)``: the named arrays of :data:`FLOAT_LAYOUT` and :data:`INT_LAYOUT`.
+
+    Missing names get empty arrays (a checker's pack lacks the certifier's ones).
+    """
+    out = []
+    for names, dtype in ((FLOAT_LAYOUT, np.float64), (INT_LAYOUT, np.int64)):
+        parts, layout, offset = [], np.zeros((len(names), 4), dtype=np.int64), 0
+        for k, name in enumerate(names):
+            a = np.ascontiguousarray(arrays.get(name, np.zeros(0)), dtype=dtype)
+            dims = [*a.shape, 1, 1, 1][:3]
+            layout[k] = (offset, *dims)
+            parts.append(a.reshape(-1))
+            offset += a.size
+        out += [np.concatenate(parts) if parts else np.zeros(0, dtype=dtype), layout]
+    return out[0], out[1], out[2], out[3]
+
+
+@jit(inline=True)
+def _a1(F, L, k):
+    o = L[k, 0]
+    return F[o : o + L[k, 1]]
+
+
+@jit(inline=True)
+def _a2(F, L, k):
+    o = L[k, 0]
+    return F[o : o + L[k, 1] * L[k, 2]].reshape((L[k, 1], L[k, 2]))
+
+
+@jit(inline=True)
+def _a3(F, L, k):
+    o = L[k, 0]
+    return F[o : o + L[k, 1] * L[k, 2] * L[k, 3]].reshape((L[k, 1], L[k, 2], L[k, 3]))
+
+
+@jit(inline=True)
+def _model(F, LF, N, LN):
+    return (
+        _a1(N, LN, 0), _a2(F, LF, 0), _a1(N, LN, 1), _a1(N, LN, 2), _a1(F, LF, 1),
+        _a2(F, LF, 2), _a3(F, LF, 3), _a2(F, LF, 4), _a2(F, LF, 5), _a1(N, LN, 3),
+        _a1(F, LF, 6), _a2(F, LF, 7), _a1(N, LN, 4), _a2(F, LF, 8), _a1(F, LF, 9),
+        _a1(N, LN, 5), _a1(N, LN, 6), _a1(N, LN, 7), _a1(N, LN, 8), _a1(N, LN, 9),
+        _a1(N, LN, 10),
+    )  # fmt: skip
+
+
+@jit(inline=True)
+def _kin(F, LF, N, LN):
+    return (_a2(F, LF, 10), _a1(N, LN, 11), _a3(F, LF, 11), _a2(F, LF, 12), _a1(N, LN, 12))
+
+
+@jit
+def node_eval(q, F, LF, N, LN, slack, J, bound):
+    """FK and broadphase bounds (minus ``slack``) at ``q`` into ``J`` and ``bound``."""
+    _node_eval(q, _model(F, LF, N, LN), _kin(F, LF, N, LN), slack, J, bound)
+
+
+@jit
+def node_free(J, F, LF, N, LN, slack, bound, exact, pairs, dirs):
+    """:func:`_node_free` on a pack: -1 on a collision, else the GJK bounds computed."""
+    return _node_free(J, _model(F, LF, N, LN), slack, bound, exact, pairs, dirs)
+
+
+@jit
+def is_free(q, F, LF, N, LN, slack):
+    """State validity at ``q``: no pair's distance bound (minus ``slack``) is ``<= 0``."""
+    return _is_free(q, _model(F, LF, N, LN), _kin(F, LF, N, LN), slack)
+
+
+@jit
+def pair_bounds(Jn, at, pairs, F, LF, N, LN, stop_at, out):
+    """GJK lower bounds of ``pairs[e]`` at ``Jn[at[e]]`` into ``out``; the count computed.
+
+    Stops at the first bound ``<= stop_at``.
+    """
+    return _pair_bounds(Jn, at, pairs, _model(F, LF, N, LN), stop_at, out)
+
+
+@jit
+def certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, F, LF, N, LN, stats):
+    """:func:`_certify_edge` on a certifier's pack (its W, G, H, params, anc, static)."""
+    loc = (_a2(F, LF, 12), _a2(N, LN, 13), _a3(F, LF, 13), _a3(F, LF, 14))
+    return _certify_edge(
+        q0, J0, b0, x0, q1, J1, b1, x1, _model(F, LF, N, LN), _kin(F, LF, N, LN), loc,
+        _a2(F, LF, 15), _a1(N, LN, 14), _a1(F, LF, 16), stats,
+    )  # fmt: skip

@@ -1,0 +1,178 @@
+"""The compiled planning kernels (safeplan/planning/kernel.py) against independent references.
+
+- forward kinematics and broadphase bounds equal Pinocchio's and the numpy path's;
+- the GJK distance bound never exceeds the true distance between two convex vertex
+  sets (checked against the exact distance from a quadratic programme and against
+  the closest vertex pair), is tight, and the hull-walking support equals a scan;
+- the kernel's state check agrees with FCL (the numpy path) on random states;
+- the compiled certifier gives the numpy certifier's verdicts, and every edge it
+  accepts is free on a dense re-check at exactly sampled configurations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from safeplan.adapters import numba_
+from safeplan.planning import SafetyChecker, kernel
+from safeplan.planning.motion import MotionCertifier
+
+pytestmark = pytest.mark.skipif(not numba_.available(), reason=numba_.why_unavailable())
+
+
+@pytest.fixture(scope="module")
+def demo_checker():
+    """The demo task's checker: arm6, table and shelf, the swept-inflated box."""
+    from safeplan.cli.demo_cmd import demo_task_path
+    from safeplan.io import load_task
+    from safeplan.pipeline import prepare_grasp, scene_obstacles
+
+    task = load_task(demo_task_path())
+    grasp = prepare_grasp(task.grasp, "swept")
+    return lambda: SafetyChecker(task.robot, scene_obstacles(task.scene), grasp.attached)
+
+
+def _hull_distance(A: np.ndarray, B: np.ndarray) -> float:
+    """Exact distance between hull(A) and hull(B): min |A^T x - B^T y|, x, y on simplices."""
+    na, nb = len(A), len(B)
+
+    def f(z):
+        d = A.T @ z[:na] - B.T @ z[na:]
+        return d @ d
+
+    def g(z):
+        d = A.T @ z[:na] - B.T @ z[na:]
+        return np.concatenate([2 * A @ d, -2 * B @ d])
+
+    cons = [
+        {"type": "eq", "fun": lambda z: z[:na].sum() - 1.0},
+        {"type": "eq", "fun": lambda z: z[na:].sum() - 1.0},
+    ]
+    z0 = np.concatenate([np.full(na, 1 / na), np.full(nb, 1 / nb)])
+    res = minimize(
+        f,
+        z0,
+        jac=g,
+        bounds=[(0, 1)] * (na + nb),
+        constraints=cons,
+        method="SLSQP",
+        options={"ftol": 1e-16, "maxiter": 500},
+    )
+    return float(np.sqrt(max(res.fun, 0.0)))
+
+
+def _graph(P: np.ndarray):
+    from safeplan.planning.validity import _edge_graphs
+
+    return _edge_graphs([P], np.array([0, len(P)]))
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_gjk_bound_is_below_the_exact_distance_and_tight(seed):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(rng.integers(4, 40), 3)) * rng.uniform(0.02, 0.3)
+    B = rng.normal(size=(rng.integers(4, 40), 3)) * rng.uniform(0.02, 0.3)
+    B += rng.normal(size=3) * 0.3
+    from scipy.spatial import ConvexHull
+
+    A, B = A[ConvexHull(A).vertices], B[ConvexHull(B).vertices]
+    exact = _hull_distance(A, B)
+    eye = np.eye(4)
+    for climb in (False, True):
+        ga, gb = _graph(A), _graph(B)
+        v = A.mean(axis=0) - B.mean(axis=0)
+        lb = kernel.gjk_lower_bound(
+            A, 0, len(A), ga[0], ga[1], climb and bool(ga[2][0]), eye,
+            B, 0, len(B), gb[0], gb[1], climb and bool(gb[2][0]), eye, v, np.zeros(2),
+        )  # fmt: skip
+        if exact > 1e-6:
+            assert lb <= exact + 1e-9, (lb, exact)
+            assert lb >= exact - 1e-6, (lb, exact)  # SLSQP is good to about 1e-7
+            vv = np.min(np.linalg.norm(A[:, None] - B[None], axis=2))
+            assert lb <= vv + 1e-12
+        else:
+            assert lb <= 1e-6
+
+
+def test_walking_the_hull_gives_the_scanned_support():
+    rng = np.random.default_rng(1)
+    from safeplan.geometry.circumscribe import fibonacci_sphere
+
+    P = fibonacci_sphere(400) * np.array([0.1, 0.05, 0.2])
+    aoff, adj, climb = _graph(P)
+    assert climb[0]
+    T = np.eye(4)
+    w1, w2 = np.empty(3), np.empty(3)
+    for _ in range(300):
+        u = rng.normal(size=3)
+        start = int(rng.integers(len(P)))
+        kernel._support(P, 0, len(P), T, u[0], u[1], u[2], w1, aoff, adj, True, start)
+        kernel._support(P, 0, len(P), T, u[0], u[1], u[2], w2, aoff, adj, False, 0)
+        assert w1 @ u == pytest.approx(w2 @ u, abs=1e-15)
+
+
+def test_kinematics_and_bounds_equal_the_numpy_path(demo_checker):
+    checker = demo_checker()
+    v, robot = checker.validity, checker.robot
+    k = v.kernel
+    assert k is not None
+    rng = np.random.default_rng(0)
+    J = np.empty((robot.dof + 1, 4, 4))
+    bound = np.empty(v.n_pairs)
+    for q in rng.uniform(robot.lower, robot.upper, (50, robot.dof)):
+        kernel.node_eval(q, *k.pack, 0.0, J, bound)
+        ref = robot.joint_placements(q).copy()
+        np.testing.assert_allclose(J, ref, atol=1e-12)
+        _, lb = v._place_bounds(q, ref)
+        np.testing.assert_allclose(bound, lb, atol=1e-12)
+
+
+def test_state_check_agrees_with_fcl(demo_checker):
+    """The kernel's GJK bounds and FCL agree on which random states collide."""
+    checker = demo_checker()
+    v, robot = checker.validity, checker.robot
+    k = v.kernel
+    rng = np.random.default_rng(2)
+    Q = rng.uniform(robot.lower, robot.upper, (400, robot.dof))
+    kernel_free = [bool(kernel.is_free(q, *k.pack, 1e-9)) for q in Q]
+    v.kernel = None
+    try:
+        fcl_free = [v.is_valid(q) for q in Q]
+    finally:
+        v.kernel = k
+    assert kernel_free == fcl_free
+    assert 0 < sum(kernel_free) < len(Q)
+
+
+def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker):
+    """Same verdicts on random edges near the demo's obstacles; accepted edges are free.
+
+    The dense re-check uses FCL collision tests at 400 configurations per accepted edge.
+    """
+    checker = demo_checker()
+    v, robot = checker.validity, checker.robot
+    k = v.kernel
+    numpy_checker = demo_checker()
+    numpy_checker.validity.kernel = None
+    numpy_checker.motion = MotionCertifier(numpy_checker.validity, checker.motion.settings)
+    rng = np.random.default_rng(4)
+    accepted = 0
+    for _ in range(150):
+        qa = rng.uniform(robot.lower, robot.upper)
+        while not checker.is_valid_trusted(qa):
+            qa = rng.uniform(robot.lower, robot.upper)
+        qb = np.clip(qa + rng.normal(size=robot.dof) * 0.4, robot.lower, robot.upper)
+        ours = checker.check_motion_trusted(qa, qb)
+        theirs = numpy_checker.check_motion_trusted(qa, qb)
+        assert ours == theirs
+        if ours:
+            accepted += 1
+            v.kernel = None
+            try:
+                for t in np.linspace(0.0, 1.0, 400):
+                    assert v.is_valid(qa + t * (qb - qa))
+            finally:
+                v.kernel = k
+    assert accepted > 10
