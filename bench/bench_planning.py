@@ -365,25 +365,33 @@ class CoalBaseline:
 
 
 def reference_certifier(commit: str = REFERENCE_COMMIT):
-    """The certifier class of ``commit`` (``git show``), to run side by side; None without git."""
+    """The state checker and certifier classes of ``commit`` (``git show``), to run side by side.
+
+    Both modules of that commit (``validity.py`` and ``motion.py``) are loaded, so the
+    reference runs that commit's FCL-and-numpy path as it was. Returns
+    ``(ValidityChecker, MotionCertifier)``, or None without git.
+    """
     import subprocess
     import types
 
     here = Path(__file__).resolve().parent
-    try:
-        src = subprocess.run(
-            ["git", "show", f"{commit}:safeplan/planning/motion.py"],
-            cwd=here,
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return None
-    module = types.ModuleType(f"safeplan_motion_{commit}")
-    sys.modules[module.__name__] = module  # dataclasses look their module up
-    exec(compile(src, f"{commit}:safeplan/planning/motion.py", "exec"), module.__dict__)
-    return module.MotionCertifier
+    classes = []
+    for name, cls in (("validity", "ValidityChecker"), ("motion", "MotionCertifier")):
+        try:
+            src = subprocess.run(
+                ["git", "show", f"{commit}:safeplan/planning/{name}.py"],
+                cwd=here,
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout
+        except (OSError, subprocess.CalledProcessError):
+            return None
+        module = types.ModuleType(f"safeplan_{name}_{commit}")
+        sys.modules[module.__name__] = module  # dataclasses look their module up
+        exec(compile(src, f"{commit}:safeplan/planning/{name}.py", "exec"), module.__dict__)
+        classes.append(getattr(module, cls))
+    return tuple(classes)
 
 
 MBM_VARIANTS = ("discrete", "certified", "reference", "baseline")
@@ -420,7 +428,9 @@ def run_variant(variant: str, placement, reference_cls) -> dict:
     checker = SafetyChecker(task.robot, task.scene, g.attached)
     planner = task.planner
     if variant == "reference":
-        checker.motion = reference_cls(checker.validity, checker.motion.settings)
+        validity_cls, certifier_cls = reference_cls
+        checker.validity = validity_cls(task.robot, task.scene, g.attached)
+        checker.motion = certifier_cls(checker.validity, checker.motion.settings)
         planner = "RRTConnect"  # the default of the reference commit
     r = plan(
         checker,
@@ -497,8 +507,9 @@ def bench_mbm(per_family: int, families, root: Path | None) -> tuple[str, dict]:
     out += (
         "\n\nMedians over the problems every variant solved. `discrete`: safeplan's discrete "
         "validator, nominal object (`none`); `certified`: certified edges, `swept` object (the "
-        "default); `reference`: the same with the certifier of commit "
-        f"`{REFERENCE_COMMIT}` (before this work) and RRTConnect; `baseline`: plain OMPL "
+        "default); `reference`: the same with the state checker and certifier of commit "
+        f"`{REFERENCE_COMMIT}` (before this work: numpy and FCL) and RRTConnect; "
+        "`baseline`: plain OMPL "
         "RRTConnect + Pinocchio/coal `computeCollisions`, discrete edges, nominal box. "
         "Baseline paths that pass safeplan's certified check with the swept box: "
         f"{n_cert}/{n_base}."

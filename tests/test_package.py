@@ -118,7 +118,9 @@ def test_a_stage_imports_only_earlier_stages(stage):
 
 
 #: third-party libraries whose APIs live in safeplan/adapters/ only (docs/architecture.md)
-ADAPTED = ("fcl", "trimesh", "coacd", "pinocchio", "ompl", "highspy", "meshcat", "umsgpack")
+ADAPTED = (
+    "fcl", "trimesh", "coacd", "pinocchio", "ompl", "highspy", "meshcat", "umsgpack", "numba",
+)  # fmt: skip
 
 
 def _third_party_imports(path: Path) -> list[str]:

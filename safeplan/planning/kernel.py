@@ -795,10 +795,30 @@ def pair_bounds(Jn, at, pairs, F, LF, N, LN, stop_at, out):
 
 
 @jit
-def certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, F, LF, N, LN, stats):
-    """:func:`_certify_edge` on a certifier's pack (its W, G, H, params, anc, static)."""
+def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, stats):
+    """The certified check of ``q0 -> q1`` on a certifier's pack (its W, G, H, params, ...).
+
+    An end whose state ``f*[0]`` is -1 (not evaluated yet) is evaluated first into its
+    buffers ``J*``, ``b*`` (bounds minus slack), ``x*`` (exact flags), and ``f*[0]``
+    becomes 1 (free) or 0 (in collision): the caller keeps them for the next edges from
+    that end. Returns ``(verdict, evaluations)``.
+    """
+    m = _model(F, LF, N, LN)
+    kin = _kin(F, LF, N, LN)
+    params = _a1(F, LF, 16)
+    slack = params[0]
+    P = m[2].shape[0]
+    for side in range(2):
+        q, J, b, x, f = (q0, J0, b0, x0, f0) if side == 0 else (q1, J1, b1, x1, f1)
+        if f[0] < 0:
+            _node_eval(q, m, kin, slack, J, b)
+            x[:] = False
+            dirs = np.zeros((P, 5))
+            f[0] = 1 if _node_free(J, m, slack, b, x, np.arange(P), dirs) >= 0 else 0
+    if f0[0] == 0 or f1[0] == 0:
+        return False, 0
     loc = (_a2(F, LF, 12), _a2(N, LN, 13), _a3(F, LF, 13), _a3(F, LF, 14))
     return _certify_edge(
-        q0, J0, b0, x0, q1, J1, b1, x1, _model(F, LF, N, LN), _kin(F, LF, N, LN), loc,
-        _a2(F, LF, 15), _a1(N, LN, 14), _a1(F, LF, 16), stats,
+        q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc,
+        _a2(F, LF, 15), _a1(N, LN, 14), params, stats,
     )  # fmt: skip

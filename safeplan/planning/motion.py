@@ -198,7 +198,6 @@ class MotionCertifier:
             params += [float(_KERNEL_FEW_PAIRS), np.inf, 1.0 if self._local_ok else 0.0]
             extra = {"G": G, "H": H, "W": W, "params": np.array(params), "anc": anc}
             self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
-            self._kpairs = np.arange(validity.n_pairs, dtype=np.int64)
             self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
         #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
         self.kernel_stats = np.zeros(3, dtype=np.int64)
@@ -313,36 +312,29 @@ class MotionCertifier:
         from safeplan.planning import kernel
 
         ea, eb = self._compiled_end(qa), self._compiled_end(qb)
-        if not (ea[3] and eb[3]):
-            return False
-        k = self._kernel
-        assert k is not None
-        ok, n = kernel.certify_edge(
-            qa, ea[0], ea[1], ea[2], qb, eb[0], eb[1], eb[2], *self._kpack, self.kernel_stats
-        )
+        ok, n = kernel.certify_edge(qa, *ea, qb, *eb, *self._kpack, self.kernel_stats)
         self.evaluations += int(n)
         return bool(ok)
 
     def _compiled_end(self, q: np.ndarray) -> tuple:
-        """An edge end for the kernel: (placements, bounds, exact flags, free), cached."""
-        from safeplan.planning import kernel
+        """An edge end's buffers for the kernel (placements, bounds, exact flags, state).
 
+        Cached by configuration: planners test many edges from the same tree node. A new
+        end's state is -1 until :func:`.kernel.certify_edge` has evaluated it.
+        """
         key = q.tobytes()
         cache = self._kcache
         end = cache.get(key)
         if end is not None:
             cache.move_to_end(key)
             return end
-        k = self._kernel
-        assert k is not None
-        slack = self.settings.distance_slack_m
-        J = np.empty((q.shape[0] + 1, 4, 4))
-        bound = np.empty(self.validity.n_pairs)
-        exact = np.zeros(self.validity.n_pairs, dtype=np.bool_)
-        kernel.node_eval(q, *self._kpack, slack, J, bound)
-        dirs = np.zeros((self.validity.n_pairs, 5))
-        free = kernel.node_free(J, *self._kpack, slack, bound, exact, self._kpairs, dirs) >= 0
-        end = (J, bound, exact, free)
+        n = self.validity.n_pairs
+        end = (
+            np.empty((q.shape[0] + 1, 4, 4)),
+            np.empty(n),
+            np.zeros(n, dtype=np.bool_),
+            np.full(1, -1, dtype=np.int64),
+        )
         cache[key] = end
         if len(cache) > self.settings.cache_size:
             cache.popitem(last=False)
