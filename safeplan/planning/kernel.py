@@ -531,7 +531,7 @@ def _body_motion(J, D, loc, body_joint, centre, radius, out):
 
 
 @jit(inline=True)
-def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params, stats):
+def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params, dirs, stats):
     """Certified check of the segment ``q0 -> q1`` whose ends are known free.
 
     ``J*``, ``b*``, ``x*``: the ends' joint placements, bounds (minus slack) and
@@ -585,7 +585,6 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
     evaluations = 0
     keep = np.empty(P, dtype=np.int64)
     keepm = np.empty(P)
-    dirs = np.zeros((P, 5))
     speed = np.empty(nm)
     ok = True
     while head < tail:
@@ -795,13 +794,16 @@ def pair_bounds(Jn, at, pairs, F, LF, N, LN, stop_at, out):
 
 
 @jit
-def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, stats):
+def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, stats):
     """The certified check of ``q0 -> q1`` on a certifier's pack (its W, G, H, params, ...).
 
     An end whose state ``f*[0]`` is -1 (not evaluated yet) is evaluated first into its
     buffers ``J*``, ``b*`` (bounds minus slack), ``x*`` (exact flags), and ``f*[0]``
     becomes 1 (free) or 0 (in collision): the caller keeps them for the next edges from
-    that end. Returns ``(verdict, evaluations)``.
+    that end. ``dirs`` ((P, 5)) is the GJK search state of every pair (see
+    :func:`pair_lower_bound`), kept from edge to edge: neighbouring edges start each
+    pair's search where the last one ended (any start gives a valid bound). Returns
+    ``(verdict, evaluations)``.
     """
     m = _model(F, LF, N, LN)
     kin = _kin(F, LF, N, LN)
@@ -813,12 +815,11 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, stats):
         if f[0] < 0:
             _node_eval(q, m, kin, slack, J, b)
             x[:] = False
-            dirs = np.zeros((P, 5))
             f[0] = 1 if _node_free(J, m, slack, b, x, np.arange(P), dirs) >= 0 else 0
     if f0[0] == 0 or f1[0] == 0:
         return False, 0
     loc = (_a2(F, LF, 12), _a2(N, LN, 13), _a3(F, LF, 13), _a3(F, LF, 14))
     return _certify_edge(
         q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc,
-        _a2(F, LF, 15), _a1(N, LN, 14), params, stats,
+        _a2(F, LF, 15), _a1(N, LN, 14), params, dirs, stats,
     )  # fmt: skip

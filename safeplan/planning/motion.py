@@ -199,6 +199,7 @@ class MotionCertifier:
             extra = {"G": G, "H": H, "W": W, "params": np.array(params), "anc": anc}
             self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
             self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
+            self._kdirs = np.zeros((validity.n_pairs, 5))  # GJK search state per pair
         #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
         self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
@@ -312,7 +313,7 @@ class MotionCertifier:
         from safeplan.planning import kernel
 
         ea, eb = self._compiled_end(qa), self._compiled_end(qb)
-        ok, n = kernel.certify_edge(qa, *ea, qb, *eb, *self._kpack, self.kernel_stats)
+        ok, n = kernel.certify_edge(qa, *ea, qb, *eb, *self._kpack, self._kdirs, self.kernel_stats)
         self.evaluations += int(n)
         return bool(ok)
 
