@@ -13,11 +13,12 @@ runs instead): for comparisons, and as a way out should a platform's numba fail.
 
 from __future__ import annotations
 
+import inspect
 import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["available", "jit", "why_unavailable"]
+__all__ = ["available", "cached", "jit", "why_unavailable"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -62,3 +63,17 @@ def jit(fn: F | None = None, *, inline: bool = False) -> Any:
         return compiled
 
     return wrap if fn is None else wrap(fn)
+
+
+def cached(fn: Any) -> bool:
+    """True when numba's disk cache holds compiled code for ``fn``, newer than its source.
+
+    A heuristic from numba's cache index file (a stale or foreign entry may still be
+    recompiled); False when unknown.
+    """
+    try:
+        index = fn._cache._cache_file._index_path
+        source = inspect.getsourcefile(fn.py_func)
+        return bool(source) and os.path.getmtime(index) >= os.path.getmtime(str(source))
+    except (AttributeError, OSError, TypeError):
+        return False

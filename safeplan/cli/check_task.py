@@ -177,6 +177,9 @@ def run_at(args: argparse.Namespace) -> int:
     if task.grasp is not None:
         grasp = prepare_grasp(task.grasp, task.inflation, method)
     # robot links against sensed obstacles inflated as the planner inflates them
+    from safeplan.cli.output import kernel_notice
+
+    kernel_notice()
     checker = SafetyChecker(
         task.robot,
         scene.with_inflation(task.inflation),

@@ -74,7 +74,7 @@ def _plot(s: np.ndarray, d: np.ndarray, out: str) -> str | None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the demo; 0 when the plan is found, certified and survives the re-check."""
-    from safeplan.cli.output import OutputError, format_pose_bounds
+    from safeplan.cli.output import OutputError, format_pose_bounds, kernel_notice
     from safeplan.cli.plan_cmd import format_run
     from safeplan.io import load_task
     from safeplan.pipeline import run_task
@@ -97,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     task = load_task(path)
     print(f"safeplan demo: {path.parent}")
     print("robot arm6 (6 DOF), scene: table + shelf, object: box 120 x 80 x 50 mm in tool0\n")
+    kernel_notice()
     run_ = run_task(task)
     g = run_.grasp
     assert g is not None and task.grasp is not None  # the demo task holds a box

@@ -171,6 +171,22 @@ def guarded_stdout() -> Iterator[StdoutGuard]:
 
 
 # ------------------------------------------------------------------------ documents
+def kernel_notice() -> None:
+    """One stderr line before the planning kernels compile (the first run after install)."""
+    from safeplan.adapters import numba_
+
+    if not numba_.available():
+        return
+    from safeplan.planning import kernel
+
+    if not kernel.compiled():
+        print(
+            "safeplan: compiling the planning kernels (once per installation, about a minute)",
+            file=sys.stderr,
+            flush=True,
+        )
+
+
 def add_method_argument(parser) -> None:
     """Register ``--method rigorous|first-order`` (the pose-bound method) on ``parser``."""
     from safeplan.pose.estimate import METHODS

@@ -12,6 +12,7 @@ from safeplan.cli.output import (
     check_writable,
     guarantee_line,
     json_text,
+    kernel_notice,
     method_of,
     print_json,
     sensed_lines,
@@ -135,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     load_s = time.perf_counter() - t0
     if args.planner is not None:
         task = replace(task, planner=args.planner)
+    kernel_notice()
     result = run_task(
         task,
         inflation=args.inflation,

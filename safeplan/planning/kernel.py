@@ -50,6 +50,7 @@ __all__ = [
     "FLOAT_LAYOUT",
     "INT_LAYOUT",
     "certify_edge",
+    "compiled",
     "forward_kinematics",
     "gjk_lower_bound",
     "is_free",
@@ -823,3 +824,10 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, sta
         q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc,
         _a2(F, LF, 15), _a1(N, LN, 14), params, dirs, stats,
     )  # fmt: skip
+
+
+def compiled() -> bool:
+    """True when the entry points' compiled code is in numba's disk cache (see ``cached``)."""
+    from safeplan.adapters import numba_
+
+    return all(numba_.cached(f) for f in (certify_edge, is_free, pair_bounds))

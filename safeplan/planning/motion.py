@@ -65,6 +65,9 @@ __all__ = ["CertificationSettings", "MotionCertifier", "reach_radii"]
 #: cheaper than that many FCL calls; below it, numpy's per-call overhead dominates).
 _FEW_PAIRS = 8
 
+#: Whether this process has compiled (or loaded) the kernels (:meth:`MotionCertifier._warm_up`).
+_WARM = False
+
 #: :data:`_FEW_PAIRS` of the compiled path (kernel.py), where a GJK bound costs about what
 #: a new midpoint costs (measured best on MotionBenchMaker edges, among 1 to 64).
 _KERNEL_FEW_PAIRS = 4
@@ -204,6 +207,8 @@ class MotionCertifier:
         self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
         self.evaluations = 0
+        if self._kernel is not None:
+            self._warm_up()
 
     def check_motion(self, qa: np.ndarray, qb: np.ndarray) -> bool:
         """True when the whole segment ``qa -> qb`` is collision-free (both ends included).
@@ -316,6 +321,29 @@ class MotionCertifier:
         ok, n = kernel.certify_edge(qa, *ea, qb, *eb, *self._kpack, self._kdirs, self.kernel_stats)
         self.evaluations += int(n)
         return bool(ok)
+
+    def _warm_up(self) -> None:
+        """Compile (or load from numba's cache) every kernel entry point now, once per process.
+
+        Otherwise the first edge check, inside OMPL's timed solve, would pay for the
+        compilation (about a minute on the first run after installing) out of the
+        planning time budget.
+        """
+        global _WARM
+        if _WARM:
+            return
+        q = np.clip(
+            np.zeros(self.validity.robot.dof), self.validity.robot.lower, self.validity.robot.upper
+        )
+        saved = self.evaluations
+        self._certify_compiled(q, q)
+        self.validity.is_valid(q)
+        self.validity.state_checks -= 1
+        self.validity.pair_distances([0] if self.validity.n_pairs else [], q)
+        self.evaluations = saved
+        self._kcache.clear()
+        self.kernel_stats[:] = 0
+        _WARM = True
 
     def _compiled_end(self, q: np.ndarray) -> tuple:
         """An edge end's buffers for the kernel (placements, bounds, exact flags, state).
