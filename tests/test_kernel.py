@@ -176,3 +176,112 @@ def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker)
             finally:
                 v.kernel = k
     assert accepted > 10
+
+
+RAIL_URDF = """<?xml version="1.0"?>
+<robot name="rail">
+  <link name="base"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>
+  <link name="carriage">
+    <collision><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.2 0.1"/></geometry></collision>
+  </link>
+  <link name="arm">
+    <collision><origin xyz="0.25 0 0"/><geometry><box size="0.5 0.06 0.06"/></geometry></collision>
+  </link>
+  <link name="tool">
+    <collision><origin xyz="0 0 -0.1"/><geometry><box size="0.05 0.05 0.2"/></geometry></collision>
+  </link>
+  <joint name="slide" type="prismatic">
+    <parent link="base"/><child link="carriage"/><origin xyz="0 0 0.1"/>
+    <axis xyz="1 0 0"/><limit lower="-1.0" upper="1.0" effort="1" velocity="1"/>
+  </joint>
+  <joint name="turn" type="revolute">
+    <parent link="carriage"/><child link="arm"/><origin xyz="0 0 0.2"/>
+    <axis xyz="0 0 1"/><limit lower="-3.0" upper="3.0" effort="1" velocity="1"/>
+  </joint>
+  <joint name="lift" type="prismatic">
+    <parent link="arm"/><child link="tool"/><origin xyz="0.45 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-0.2" upper="0.1" effort="1" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+def _hull_axes(P: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Face normals and edge directions of hull(P) (triangulated: a superset of both)."""
+    from scipy.spatial import ConvexHull
+
+    h = ConvexHull(P)
+    edges = np.array([P[t[i]] - P[t[(i + 1) % 3]] for t in h.simplices for i in range(3)])
+    return h.equations[:, :3], edges
+
+
+def _separated(PA, PB, axes_a, axes_b) -> bool:
+    """Exact separating-axis test of two convex vertex sets (world frame), independent of
+    FCL and GJK: the hulls' face normals and the cross products of their edges."""
+    (na, ea), (nb, eb) = axes_a, axes_b
+    cross = np.cross(ea[:, None, :], eb[None, :, :]).reshape(-1, 3)
+    cross = cross[np.linalg.norm(cross, axis=1) > 1e-12]
+    N = np.vstack([na, nb, cross])
+    a, b = PA @ N.T, PB @ N.T
+    return bool(np.any((a.max(axis=0) < b.min(axis=0)) | (b.max(axis=0) < a.min(axis=0))))
+
+
+def test_prismatic_joints_kinematics_and_edges(tmp_path):
+    """A rail robot (slide, turn, lift): the kernels' FK, and accepted edges free.
+
+    The re-check is an exact separating-axis test on every checked pair's vertices at 120
+    configurations per accepted edge. (On this robot python-fcl's box-box distance is
+    wrong: 0.178 m or -0.073 m for two axis-aligned boxes 0.097 m apart.)
+    """
+    from safeplan.adapters import fcl_
+    from safeplan.planning import Obstacle, RobotModel
+    from tests.planning_helpers import pose
+
+    urdf = tmp_path / "rail.urdf"
+    urdf.write_text(RAIL_URDF)
+    robot = RobotModel.from_urdf(urdf)
+    scene = [
+        Obstacle("pillar", fcl_.box([0.1, 0.1, 1.0]), pose(0.3, 0.6, 0.5)),
+        Obstacle("bench", fcl_.box([0.6, 0.3, 0.1]), pose(-0.4, -0.5, 0.15)),
+    ]
+    checker = SafetyChecker(robot, scene)
+    v = checker.validity
+    k = v.kernel
+    assert k is not None
+    arrays = k.arrays
+
+    nm = len(v.body_names)
+    obst = [arrays["overts"][arrays["ooff"][i] : arrays["ooff"][i + 1]] for i in range(2)]
+    local = [_hull_axes(p) for p in v.body_points]
+    obst_axes = [_hull_axes(o) for o in obst]
+
+    def free(q) -> bool:
+        J = robot.joint_placements(q)
+        R = [J[j][:3, :3] for j in v.body_joint]
+        P = [p @ r.T + J[j][:3, 3] for p, r, j in zip(v.body_points, R, v.body_joint, strict=True)]
+        axes = [(n @ r.T, e @ r.T) for (n, e), r in zip(local, R, strict=True)]
+        for a, b in zip(v.pair_a.tolist(), v.pair_b.tolist(), strict=True):
+            B, axes_b = (P[b], axes[b]) if b < nm else (obst[b - nm], obst_axes[b - nm])
+            if not _separated(P[a], B, axes[a], axes_b):
+                return False
+        return True
+
+    rng = np.random.default_rng(7)
+    J = np.empty((robot.dof + 1, 4, 4))
+    bound = np.empty(v.n_pairs)
+    accepted = rejected = 0
+    for _ in range(150):
+        q = rng.uniform(robot.lower, robot.upper)
+        kernel.node_eval(q, *k.pack, 0.0, J, bound)
+        np.testing.assert_allclose(J, robot.joint_placements(q), atol=1e-12)
+        qa = rng.uniform(robot.lower, robot.upper)
+        qb = np.clip(qa + rng.normal(size=robot.dof), robot.lower, robot.upper)
+        if not (checker.is_valid_trusted(qa) and checker.is_valid_trusted(qb)):
+            continue
+        ours = checker.check_motion_trusted(qa, qb)
+        accepted += ours
+        rejected += not ours
+        if ours:
+            for t in np.linspace(0.0, 1.0, 120):
+                assert free(qa + t * (qb - qa))
+    assert accepted > 5 and rejected > 2
