@@ -209,26 +209,20 @@ class SafetyChecker:
     def path_clearance(self, path: ArrayLike) -> PathClearance:
         """The smallest clearance over a whole path, edges included, bracketed.
 
-        Each straight edge is searched by :meth:`MotionCertifier.min_clearance` (branch
-        and bound on certified motion bounds), so the minimum between samples is not
-        missed: the true minimum over the path lies in ``[lower_m, upper_m]``.
+        The edges are searched together by :meth:`MotionCertifier.path_min_clearance`
+        (branch and bound on certified motion bounds, one evaluation budget for the whole
+        path), so the minimum between samples is not missed: the true minimum over the
+        path lies in ``[lower_m, upper_m]``.
 
         Raises:
             InvalidInputError: not an (m, dof) array of finite values with m >= 1.
         """
         P = self._path(path)
-        budget = self.motion.settings.max_evaluations
-        lower, upper, pair = np.inf, np.inf, -1
         if len(P) == 1:
             upper, pair = self.validity.clearance(P[0])
             lower = upper
-        for a, b in itertools.pairwise(P):
-            before = self.motion.evaluations
-            lo, up, p = self.motion.min_clearance(a, b, upper, budget)
-            budget = max(budget - (self.motion.evaluations - before), 0)
-            lower = min(lower, lo)
-            if p >= 0:
-                upper, pair = up, p
+        else:
+            lower, upper, pair = self.motion.path_min_clearance(P)
         names = self.validity.pair_label(pair) if pair >= 0 else None
         return PathClearance(float(lower), float(upper), names)
 

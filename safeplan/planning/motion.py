@@ -51,7 +51,7 @@ smaller end, so both directions get the same verdict. The work order:
 
 from __future__ import annotations
 
-from collections import OrderedDict, deque
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
@@ -273,14 +273,7 @@ class MotionCertifier:
     ) -> tuple[float, float, int]:
         """Bracket the smallest signed distance over every checked pair along ``qa -> qb``.
 
-        Branch and bound on the same motion bounds as :meth:`check_motion`: on an
-        interval where pair ``p`` has distance lower bounds ``d0``, ``d1`` at the ends and
-        motion bound ``M``, its distance is at least ``max(d0 - M t, d1 - M (1 - t))`` at
-        fraction ``t``, so at least ``lo_p``, the minimum of that over ``t``. Intervals
-        are bisected (FCL at each midpoint on the pairs still open) until every pair's
-        ``lo_p`` is within :attr:`CertificationSettings.clearance_tol_m` of the smallest
-        distance found, or the evaluation budget is spent (then the bracket is wider, and
-        still holds).
+        :meth:`path_min_clearance` on the two-point path ``[qa, qb]``.
 
         Args:
             qa: (dof,) start of the segment, trusted.
@@ -294,66 +287,154 @@ class MotionCertifier:
             ``pair`` realises ``upper_m`` (-1 if it came from ``upper``). ``(inf, inf, -1)``
             when nothing is checked.
         """
+        return self.path_min_clearance(np.array([qa, qb], dtype=float), upper, budget)
+
+    def path_min_clearance(
+        self, P: np.ndarray, upper: float = np.inf, budget: int | None = None
+    ) -> tuple[float, float, int]:
+        """Bracket the smallest signed distance over every checked pair along a whole path.
+
+        Branch and bound over the path's straight edges, all edges at once. On an
+        interval where pair ``p`` has distance lower bounds ``d0``, ``d1`` at the ends and
+        its distance changes by at most ``m`` per unit of the interval's parameter
+        ``t`` in [0, 1], the distance is at least ``max(d0 - m t, d1 - m (1 - t))`` at
+        ``t``, so at least
+
+            lo_p = min(d0, d1, (d0 + d1 - m) / 2).
+
+        Intervals are bisected (FCL at each midpoint on the pairs still open) until every
+        pair's ``lo_p`` is within :attr:`CertificationSettings.clearance_tol_m` of the
+        smallest distance found, or the evaluation budget is spent (then the bracket is
+        wider, and still holds). An edge's ``m`` is the reach-radius bound
+        ``weights @ |dq|``; a half's is half its parent's, or, for a body-vs-scene pair,
+        the local bound at the parent's midpoint (:meth:`_local_motion`) when smaller.
+
+        The work goes one level of the bisection at a time over flat arrays of (interval,
+        pair) entries: one FK pass for a level's midpoints, FCL only on the entries still
+        open (:meth:`ValidityChecker.pair_distances_batch`), no broadphase at midpoints.
+        The waypoints' states are those cached by :meth:`check_motion` when the path
+        was just certified (copied: this search never changes that cache).
+
+        Args:
+            P: (m, dof) waypoints, m >= 2, trusted.
+            upper: a distance already found elsewhere.
+            budget: midpoints to evaluate at most, over the whole path (default
+                ``max_evaluations``).
+
+        Returns:
+            ``(lower_m, upper_m, pair)`` as for :meth:`min_clearance`, over the whole path.
+        """
         n_pairs = self.validity.n_pairs
         if n_pairs == 0:
             return np.inf, min(upper, np.inf), -1
         s = self.settings
         tol, slack = s.clearance_tol_m, s.distance_slack_m
         budget = s.max_evaluations if budget is None else budget
-        best: list = [float(upper), -1]  # [distance, index]
-
-        def exact(node: _Node, idx: np.ndarray) -> None:
-            self._exact(node, idx)
-            d = node.bound[idx] + slack
-            if d.size:
-                k = int(np.argmin(d))
-                if d[k] < best[0]:
-                    best[0], best[1] = float(d[k]), int(idx[k])
-
-        def lower(n0: _Node, n1: _Node, idx: np.ndarray, m: np.ndarray) -> np.ndarray:
-            d0, d1 = n0.bound[idx], n1.bound[idx]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                t = np.clip(np.where(m > 0.0, (d0 - d1 + m) / (2.0 * m), 0.0), 0.0, 1.0)
-            return np.maximum(d0 - m * t, d1 - m * (1.0 - t))
-
-        na = _Node(self.validity.state(qa), slack)
-        nb = _Node(self.validity.state(qb), slack)
-        # the exact minimum at both ends: FCL on the pairs whose volumes are that close
-        for node in (na, nb):
-            order = np.argsort(node.bound)
-            for p in order.tolist():
-                if node.bound[p] > 0.0 and node.bound[p] >= best[0]:
+        nodes = self._clearance_nodes(P)
+        best, arg = float(upper), -1
+        # the exact minimum at every waypoint: FCL on the pairs whose volumes are that close
+        for node in nodes:
+            bound, exact = node.bound, node.exact
+            for p in np.argsort(bound).tolist():
+                if bound[p] > 0.0 and bound[p] >= best:
                     break
-                exact(node, np.array([p]))
-        M = self.weights @ np.abs(qb - qa)
-        floor = np.inf  # smallest lower bound of a (pair, interval) set aside
-        todo = deque([(na, nb, 1.0, self._all_pairs)])
-        while todo:
-            n0, n1, frac, idx = todo.popleft()
-            m = M[idx] * frac
-            lo = lower(n0, n1, idx, m)
-            open_ = lo < best[0] - tol
-            if not open_.all():
-                floor = min(floor, float(lo[~open_].min()))
-                idx, m, lo = idx[open_], m[open_], lo[open_]
-                if idx.size == 0:
-                    continue
-            if not (n0.exact[idx].all() and n1.exact[idx].all()):
-                exact(n0, idx)
-                exact(n1, idx)
-                todo.appendleft((n0, n1, frac, idx))
+                if not exact[p]:
+                    self._exact(node, np.array([p]))
+                d = float(bound[p]) + slack
+                if d < best:
+                    best, arg = d, p
+        # every (edge, pair) entry; a bound from overlapping volumes says nothing
+        n_edges = len(P) - 1
+        B = np.array([node.bound for node in nodes])
+        X = np.array([node.exact for node in nodes])
+        known = np.where(X | (B > 0.0), B, -np.inf)
+        D = P[1:] - P[:-1]
+        m = (np.abs(D) @ self.weights.T).ravel()  # (n_edges * n_pairs,)
+        d0, d1 = known[:-1].ravel(), known[1:].ravel()
+        lo = np.minimum(np.minimum(d0, d1), 0.5 * (d0 + d1 - m))
+        live = lo < best - tol
+        floor = float(lo[~live].min()) if not live.all() else np.inf
+        item = np.repeat(np.arange(n_edges), n_pairs)[live]
+        pairs = np.tile(self._all_pairs, n_edges)[live]
+        m = m[live]
+        # FCL at the waypoints for the entries the volumes could not settle
+        need = np.zeros(B.shape, dtype=bool)
+        need[item, pairs] = True
+        need[item + 1, pairs] = True
+        need &= ~X
+        for w in np.flatnonzero(need.any(axis=1)).tolist():
+            idx = np.flatnonzero(need[w])
+            self._exact(nodes[w], idx)
+            dw = nodes[w].bound[idx]
+            k = int(np.argmin(dw))
+            if dw[k] + slack < best:
+                best, arg = float(dw[k]) + slack, int(idx[k])
+        B = np.array([node.bound for node in nodes])
+        d0, d1 = B[item, pairs], B[item + 1, pairs]
+        Q0, Q1 = P[:-1], P[1:]
+        robot, validity = self.validity.robot, self.validity
+        min_motion2 = 2.0 * s.min_motion_m
+        while item.size:
+            lo = np.minimum(np.minimum(d0, d1), 0.5 * (d0 + d1 - m))
+            # closed: settled within the tolerance, or the bound too small to halve further
+            live = (lo < best - tol) & (m >= min_motion2)
+            if not live.all():
+                floor = min(floor, float(lo[~live].min()))
+                item, pairs, d0, d1, m, lo = (x[live] for x in (item, pairs, d0, d1, m, lo))
+                if item.size == 0:
+                    break
+            used, item = np.unique(item, return_inverse=True)
+            if used.size > budget:
+                # out of budget: the intervals left are bounded by their current lo
+                cut = item >= budget
+                floor = min(floor, float(lo[cut].min()))
+                if budget <= 0:
+                    break
+                keep = ~cut
+                item, pairs, d0, d1, m = (x[keep] for x in (item, pairs, d0, d1, m))
+                used = used[:budget]
+            budget -= used.size
+            self.evaluations += used.size
+            Q0, Q1 = Q0[used], Q1[used]
+            Qm = 0.5 * (Q0 + Q1)
+            J = robot.joint_placements_batch(Qm)
+            dm = validity.pair_distances_batch(J, item, pairs)
+            assert dm is not None  # no stop_at: every distance is computed
+            k = int(np.argmin(dm))
+            if dm[k] < best:
+                best, arg = float(dm[k]), int(pairs[k])
+            dm -= slack
+            m = 0.5 * m
+            if self._local_ok:
+                m = np.minimum(m, self._local_motion(J, Q1 - Q0, item, pairs))
+            # interval k splits into 2k (Q0 -> Qm) and 2k + 1 (Qm -> Q1); the entries of
+            # one interval stay adjacent (pair_distances_batch places each body once)
+            Q0 = np.stack([Q0, Qm], axis=1).reshape(-1, Qm.shape[1])
+            Q1 = np.stack([Qm, Q1], axis=1).reshape(-1, Qm.shape[1])
+            item = np.concatenate([2 * item, 2 * item + 1])
+            pairs = np.concatenate([pairs, pairs])
+            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
+            m = np.concatenate([m, m])
+        return min(floor, best), best, arg
+
+    def _clearance_nodes(self, P: np.ndarray) -> list[_Node]:
+        """Waypoint nodes: copies of the ends :meth:`check_motion` cached, else new ones."""
+        slack = self.settings.distance_slack_m
+        cached = [self._cache.get(q.tobytes()) for q in P]
+        missing = [i for i, node in enumerate(cached) if node is None]
+        fresh = {}
+        if missing:
+            fresh = dict(zip(missing, self.validity.states(P[missing]), strict=True))
+        nodes = []
+        for i, node in enumerate(cached):
+            if node is None:
+                nodes.append(_Node(fresh[i], slack))
                 continue
-            if budget <= 0 or float(m.max()) * 0.5 < s.min_motion_m:
-                floor = min(floor, float(lo.min()))
-                continue
-            budget -= 1
-            self.evaluations += 1
-            nm = _Node(self.validity.state(0.5 * (n0.state.q + n1.state.q)), slack)
-            exact(nm, idx)
-            half = 0.5 * frac
-            todo.append((n0, nm, half, idx))
-            todo.append((nm, n1, half, idx))
-        return min(floor, best[0]), best[0], best[1]
+            copy = _Node.__new__(_Node)  # the cache's node keeps its own bounds
+            copy.state, copy.free = node.state, node.free
+            copy.bound, copy.exact = node.bound.copy(), node.exact.copy()
+            nodes.append(copy)
+        return nodes
 
     def _bisect_few(self, few: list, budget: int) -> bool:
         """Breadth-first bisection of intervals with a few open pairs and exact end bounds.
