@@ -1,199 +1,150 @@
-from __future__ import annotations
+"""Clearance search over segments and paths (``MotionCertifier.path_min_clearance``).
 
-import json
+The bracket ``[lower_m, upper_m]`` must hold the smallest signed distance along the
+whole segment: ``lower_m`` below every distance FCL finds anywhere on it, ``upper_m``
+within the tolerance of the minimum when the evaluation budget suffices. That holds
+relative to FCL's distances, which the search trusts at its own samples: where FCL
+overestimates one (last test), no bound built on it holds, the old search's neither.
+"""
+
+import itertools
 
 import numpy as np
 import pytest
-from margins_support import DATA, exact_pose, pose_samples, random_polytope
 
-from safeplan.adapters import fcl_
-from safeplan.collision import Obstacle, Scene, check_clearance, load_scene
-from safeplan.errors import InvalidInputError
-from safeplan.geometry import Box, Capsule, Cylinder, Sphere, shape_from_spec
-from safeplan.margins import MarginModel, swept_hull
-from safeplan.pose.rotations import exp_so3
+from safeplan.planning import SafetyChecker
 
-ROCK = shape_from_spec({"mesh": {"path": "rock.obj"}}, "rock", DATA)
-BRACKET = shape_from_spec({"mesh": {"path": "l_bracket.stl"}}, "bracket", DATA)
+N_SAMPLES = 400
+SEEDS = {0.15: 1, 1.0: 2}
 
 
-def _scenario_model():
-    from safeplan.io.scenario import load_scenario
-    from safeplan.pose import compute_pose_bounds
+@pytest.fixture(scope="module")
+def demo_checker():
+    """The demo task's checker factory: arm6, table and shelf, the swept-inflated box."""
+    from safeplan.cli.demo_cmd import demo_task_path
+    from safeplan.io import load_task
+    from safeplan.pipeline import prepare_grasp, scene_obstacles
 
-    scen = load_scenario(DATA / "box_scenario.json")
-    bounds = compute_pose_bounds(scen, chart="local")
-    model = MarginModel.build(bounds.polytope, scen.object_shape, bounds.nominal.rotation)
-    return bounds, model
-
-
-def test_safe_scene_is_decided_by_the_directional_test():
-    bounds, model = _scenario_model()
-    rep = check_clearance(model, bounds.nominal.homogeneous(), load_scene(DATA / "scene_safe.json"))
-    assert rep.safe and rep.status == "safe"
-    table = rep.obstacles[0]
-    assert table.name == "table" and table.decided_by == "directional"
-    # closer than the scalar pad a user would guess, yet provably clear
-    assert table.gap_m < model.padding.padding_m
-    assert table.slack_m == pytest.approx(table.gap_m - table.margin_m)
-    assert np.allclose(table.normal, [0, 0, -1], atol=0.05)
-    json.dumps(rep.as_dict(), allow_nan=False)
+    task = load_task(demo_task_path())
+    grasp = prepare_grasp(task.grasp, "swept")
+    return lambda: SafetyChecker(task.robot, scene_obstacles(task.scene), grasp.attached)
 
 
-def test_tight_scene_falls_back_to_swept_and_fails():
-    bounds, model = _scenario_model()
-    rep = check_clearance(
-        model, bounds.nominal.homogeneous(), load_scene(DATA / "scene_tight.yaml")
-    )
-    assert not rep.safe and rep.status == "unsafe"
-    table = rep.obstacles[0]
-    assert table.decided_by == "swept" and table.slack_m < 0 and table.swept_distance_m < 0
-    assert rep.obstacles[1].status == "safe"
+def sampled(checker, qa, qb, n=N_SAMPLES):
+    t = np.linspace(0.0, 1.0, n)
+    return t, np.array([checker.clearance(qa + x * (qb - qa)) for x in t])
 
 
-def test_colliding_nominal_object():
-    bounds, model = _scenario_model()
-    T = bounds.nominal.homogeneous()
-    scene = Scene((Obstacle("inside", ((Sphere(0.01), T.copy()),)),))
-    rep = check_clearance(model, T, scene)
-    (o,) = rep.obstacles
-    assert o.status == "colliding" and o.decided_by == "nominal" and o.distance_m < 0
-    assert rep.as_dict()["obstacles"][0]["normal"] is None
+def near_edges(checker, rng, n, scale, near_m=0.03):
+    """Edges of length ~``scale`` (rad) that pass within ``near_m`` of an obstacle inside them.
+
+    Long edges start at valid states near an obstacle; a short edge is a piece of such a
+    long edge around its sampled minimum, offset at random.
+    """
+    robot = checker.robot
+    edges = []
+    while len(edges) < n:
+        qa = rng.uniform(robot.lower, robot.upper)
+        if not checker.is_valid(qa) or checker.clearance(qa) > 5 * near_m:
+            continue
+        qb = np.clip(qa + rng.normal(size=robot.dof) * 0.6, robot.lower, robot.upper)
+        t, d = sampled(checker, qa, qb, 41)
+        k = int(np.argmin(d))
+        if not (d[k] < near_m and 0 < k < 40):
+            continue
+        half = min(0.5 * scale / np.linalg.norm(qb - qa), 0.5)
+        mid = t[k] + rng.uniform(-0.5, 0.5) * half
+        lo, hi = max(mid - half, 0.0), min(mid + half, 1.0)
+        edges.append((qa + lo * (qb - qa), qa + hi * (qb - qa)))
+    return edges
 
 
-def test_report_is_frame_invariant():
-    bounds, model = _scenario_model()
-    T = bounds.nominal.homogeneous()
-    scene = load_scene(DATA / "scene_safe.json")
-    G = np.eye(4)
-    G[:3, :3] = exp_so3(np.array([0.3, -1.1, 0.7]))
-    G[:3, 3] = [1.0, -2.0, 0.5]
-    moved = Scene(
-        tuple(Obstacle(o.name, tuple((s, G @ Tp) for s, Tp in o.parts)) for o in scene.obstacles)
-    )
-    a = check_clearance(model, T, scene)
-    b = check_clearance(model, G @ T, moved)
-    for oa, ob in zip(a.obstacles, b.obstacles, strict=True):
-        assert oa.status == ob.status and oa.decided_by == ob.decided_by
-        assert oa.distance_m == pytest.approx(ob.distance_m, abs=1e-5)
-    # face-to-face pairs find the same separating direction in both frames
-    for oa, ob in zip(a.obstacles[:2], b.obstacles[:2], strict=True):
-        assert np.allclose(G[:3, :3] @ oa.normal, ob.normal, atol=1e-9)
-        assert oa.margin_m == pytest.approx(ob.margin_m, abs=1e-9)
-        assert oa.slack_m == pytest.approx(ob.slack_m, abs=1e-9)
+@pytest.mark.parametrize("scale", [0.15, 1.0])
+def test_segment_bracket_holds_the_sampled_minimum(demo_checker, scale):
+    """Monte Carlo on short and long segments near obstacles (some of them crossing one)."""
+    checker = demo_checker()
+    mc = checker.motion
+    tol = mc.settings.clearance_tol_m
+    rng = np.random.default_rng(SEEDS[scale])
+    for qa, qb in near_edges(checker, rng, 20, scale):
+        before = mc.evaluations
+        lo, up, pair = mc.min_clearance(qa, qb)
+        spent = mc.evaluations - before
+        t, d = sampled(checker, qa, qb)
+        assert lo <= d.min() + 1e-12, (lo, d.min())
+        assert lo <= up and pair >= 0
+        assert spent < mc.settings.max_evaluations
+        assert up - lo <= tol + 1e-12
+        # a finer search around the sampled minimum: the bracket's top is within tol of it
+        k = int(np.argmin(d))
+        t0, t1 = t[max(k - 1, 0)], t[min(k + 1, N_SAMPLES - 1)]
+        fine = sampled(checker, qa + t0 * (qb - qa), qa + t1 * (qb - qa), 401)[1]
+        assert lo <= fine.min() + 1e-12
+        assert up <= fine.min() + tol + 1e-12
 
 
-def _obstacle_at(rng, shape, model, T_obj, gap):
-    """An obstacle of ``shape`` facing the object's extreme point along a random n, ``gap`` off."""
-    n = rng.normal(size=3)
-    n /= np.linalg.norm(n)
-    R = exp_so3(rng.normal(size=3))
-    hull_obj = model.shape.hull_vertices() @ T_obj[:3, :3].T + T_obj[:3, 3]
-    p_obj = hull_obj[np.argmax(hull_obj @ n)]
-    hull_obs = shape.hull_vertices() @ R.T
-    p_obs = hull_obs[np.argmin(hull_obs @ n)]
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = p_obj + gap * n - p_obs
-    return T
+def test_a_small_budget_widens_the_bracket_but_it_still_holds(demo_checker):
+    checker = demo_checker()
+    mc = checker.motion
+    rng = np.random.default_rng(47)
+    wider = 0
+    for qa, qb in near_edges(checker, rng, 6, 1.0):
+        _, d = sampled(checker, qa, qb)
+        for budget in (0, 1, 3):
+            before = mc.evaluations
+            lo, up, _ = mc.min_clearance(qa, qb, budget=budget)
+            assert mc.evaluations - before <= budget
+            assert lo <= d.min() + 1e-12 and lo <= up
+            wider += up - lo > mc.settings.clearance_tol_m
+    assert wider > 0
 
 
-@pytest.mark.parametrize(
-    "obj", [Box((0.12, 0.08, 0.05)), Cylinder(0.03, 0.08), BRACKET], ids=lambda s: s.kind
+def test_path_bracket_agrees_with_its_edges_and_leaves_the_cache_alone(demo_checker):
+    """A path searched at once brackets the same minimum as its edges searched one by one.
+
+    The waypoints' nodes come from ``check_motion``'s end cache (certify_path ran first),
+    copied: the search never changes what that cache holds.
+    """
+    checker = demo_checker()
+    mc = checker.motion
+    tol = mc.settings.clearance_tol_m
+    rng = np.random.default_rng(53)
+    edges = near_edges(checker, rng, 3, 0.4)
+    for qa, qb in edges:
+        # a three-edge path through qa and qb, certified first (it may be rejected)
+        P = np.array([qa + 0.3 * (qa - qb), qa, qb, qb + 0.2 * (qb - qa)])
+        P = np.clip(P, checker.robot.lower, checker.robot.upper)
+        checker.certify_path(P)
+        cached = {k: (n.bound.copy(), n.exact.copy()) for k, n in mc._cache.items()}
+        pc = checker.path_clearance(P)
+        for k, (bound, exact) in cached.items():
+            assert np.array_equal(mc._cache[k].bound, bound)
+            assert np.array_equal(mc._cache[k].exact, exact)
+        per_edge = [mc.min_clearance(a, b) for a, b in itertools.pairwise(P)]
+        lows, ups = [x[0] for x in per_edge], [x[1] for x in per_edge]
+        assert pc.lower_m <= min(ups) + 1e-12 and min(lows) <= pc.upper_m + 1e-12
+        assert pc.upper_m - pc.lower_m <= tol + 1e-12
+        dense = min(sampled(checker, a, b, 200)[1].min() for a, b in itertools.pairwise(P))
+        assert pc.lower_m <= dense + 1e-12
+        assert pc.pair is not None
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="python-fcl 0.7's GJK overestimates some polytope distances (here by 0.58 mm; "
+    "~1e-4 of the queries on near-obstacle demo edges, up to 3 cm): the bracket, like "
+    "every certified bound, is only as good as FCL's distances",
 )
-def test_never_safe_when_a_sampled_pose_collides(obj):
-    rng = np.random.default_rng(30)
-    P = random_polytope(rng, scale=2.0)
-    R_nom = exp_so3(rng.normal(size=3))
-    T_obj = np.eye(4)
-    T_obj[:3, :3] = R_nom
-    T_obj[:3, 3] = [0.3, -0.2, 0.5]
-    model = MarginModel.build(P, obj, R_nom)
-    sw = swept_hull(model)
-    X = pose_samples(P, 60, rng)
-    pad = model.padding.padding_m
-    counts = {"safe": 0, "unsafe": 0, "colliding": 0, "hit": 0}
-    for k in range(24):
-        shape = (
-            Box((0.2, 0.1, 0.05)),
-            Sphere(0.04),
-            Cylinder(0.02, 0.2),
-            Capsule(0.02, 0.1),
-            ROCK,
-        )[k % 5]
-        gap = rng.uniform(-0.2, 1.5) * pad
-        T = _obstacle_at(rng, shape, model, T_obj, gap)
-        scene = Scene((Obstacle(f"o{k}", ((shape, T),)),))
-        rep = check_clearance(model, T_obj, scene, swept=sw)
-        (o,) = rep.obstacles
-        counts[o.status] += 1
-        geom = fcl_.collision_object(shape.fcl_geometry(), T)
-        hits = 0
-        for piece in (
-            [obj]
-            if obj.is_convex
-            else [
-                __import__("safeplan.geometry", fromlist=["Mesh"]).Mesh.from_points(p)
-                for p in obj.convex_pieces()
-            ]
-        ):
-            body = fcl_.collision_object(piece.fcl_geometry())
-            for x in X:
-                R, t = exact_pose(x, R_nom, T_obj[:3, 3])
-                Tx = np.eye(4)
-                Tx[:3, :3], Tx[:3, 3] = R, t
-                fcl_.set_transform(body, Tx)
-                hits += fcl_.collide(body, geom)
-        if hits:
-            counts["hit"] += 1
-            assert o.status != "safe", (k, gap, o)
-    # the cases are not vacuous: some are proven safe, some collide at sampled poses
-    assert counts["safe"] >= 3 and counts["hit"] >= 3, counts
+def test_fcl_distances_respect_the_motion_bound(demo_checker):
+    """Two configurations 2e-4 rad apart: FCL's distances differ by more than the pair can move.
 
-
-def test_non_convex_object_with_obstacle_in_its_concavity():
-    pytest.importorskip("coacd")  # without it the bracket is its hull: the ball is inside
-    rng = np.random.default_rng(31)
-    P = random_polytope(rng, scale=0.5)
-    model = MarginModel.build(P, BRACKET)
-    # a small ball in the bracket's inner corner: inside the hull, clear of the pieces
-    T = np.eye(4)
-    T[:3, 3] = [0.02, 0.0, 0.012]
-    rep = check_clearance(model, np.eye(4), Scene((Obstacle("ball", ((Sphere(0.005), T),)),)))
-    (o,) = rep.obstacles
-    assert o.decided_by == "swept" and o.status == "safe", o
-
-
-def test_bad_transform():
-    _, model = _scenario_model()
-    scene = load_scene(DATA / "scene_safe.json")
-    with pytest.raises(InvalidInputError, match="T_world_object: expected a finite 4x4"):
-        check_clearance(model, np.eye(3), scene)
-    T = np.eye(4)
-    T[0, 0] = 2.0
-    with pytest.raises(InvalidInputError, match="not a rotation matrix"):
-        check_clearance(model, T, scene)
-    T = np.eye(4)
-    T[0, 3] = np.nan
-    with pytest.raises(InvalidInputError, match="finite"):
-        check_clearance(model, T, scene)
-
-
-def test_reported_distance_never_exceeds_the_truth():
-    # FCL's GJK answered 702.01 m for this pair (true: 699.96 m, the hull's pole vertex
-    # straight below the box); the exact support gap caps it
-    import trimesh
-
-    from safeplan.geometry import Mesh
-
-    rng = np.random.default_rng(32)
-    model = MarginModel.build(random_polytope(rng, scale=0.5), Box((0.12, 0.08, 0.05)))
-    ball = Mesh.from_points(trimesh.creation.icosphere(subdivisions=4, radius=500.0).vertices)
-    assert ball.vertices[:, 1].max() == pytest.approx(500.0)
-    for y, exact in ((-1200.0, 699.96), (-501.0, 0.96)):
-        T = np.eye(4)
-        T[:3, 3] = [0.0, y, 0.0]
-        rep = check_clearance(model, np.eye(4), Scene((Obstacle("ball", ((ball, T),)),)))
-        (o,) = rep.obstacles
-        assert o.status == "safe"
-        assert exact - 1e-6 <= o.distance_m <= exact + 1e-9
+    The true distance (a QP over the two hulls) is 0.013922 m at ``q0`` and 0.013963 m at
+    ``q1``; FCL answers 0.014499 m at ``q0``.
+    """
+    checker = demo_checker()
+    v = checker.validity
+    p = next(p for p in range(v.n_pairs) if v.pair_label(p) == ("forearm_link_1", "table"))
+    q0 = np.array([-2.40531699, -1.48444079, 0.98933297, 2.5207836, 0.36453362, -1.90515664])
+    q1 = np.array([-2.40534021, -1.48421914, 0.98927563, 2.52093104, 0.36517517, -1.90529303])
+    (d0,), (d1,) = v.pair_distances([p], q0), v.pair_distances([p], q1)
+    assert abs(d0 - d1) <= checker.motion.weights[p] @ np.abs(q1 - q0)
