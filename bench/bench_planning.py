@@ -15,12 +15,14 @@ from six noisy contacts): ``demo`` (the ``safeplan demo`` task), ``narrow_shelf`
    over many seeds: median and spread; certified vs discrete (target: at most 3x) and
    swept vs none, within the same run.
 
-Run: ``python bench/bench_planning.py [--seeds 20] [--quick]``.
+Run: ``python bench/bench_planning.py [--seeds 20] [--quick]``; ``--sections clearance``
+times ``path_clearance`` on planned MotionBenchMaker paths against the old search.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import platform
 import sys
@@ -551,6 +553,93 @@ def bench_mbm_edges(placements, per_problem: int) -> tuple[str, float]:
     ), tc / td
 
 
+#: The commit whose clearance search (``min_clearance`` edge by edge) is timed as "old".
+CLEARANCE_COMMIT = "0f9d324"
+
+
+def reference_path_clearance(motion, P: np.ndarray) -> tuple[float, float]:
+    """``SafetyChecker.path_clearance`` as of :data:`CLEARANCE_COMMIT`: edge by edge."""
+    budget = motion.settings.max_evaluations
+    lower, upper = np.inf, np.inf
+    for a, b in itertools.pairwise(P):
+        before = motion.evaluations
+        lo, up, pair = motion.min_clearance(a, b, upper, budget)
+        budget = max(budget - (motion.evaluations - before), 0)
+        lower = min(lower, lo)
+        if pair >= 0:
+            upper = up
+    return float(lower), float(upper)
+
+
+def bench_clearance(per_family: int, families, root: Path | None, repeat: int) -> tuple[str, float]:
+    """``path_clearance`` on planned MBM paths: this tree's search vs :data:`CLEARANCE_COMMIT`'s.
+
+    Each problem is planned once (certified, swept box); its path is then bracketed by
+    both searches, alternating, ``repeat`` times each (best time kept), each right after
+    ``certify_path`` as in ``plan()``. Both brackets must overlap: each lower bound is
+    at most the other's upper bound (a distance FCL computed on the path).
+    """
+    from safeplan.planning import SafetyChecker, plan
+
+    old_cls = reference_certifier(CLEARANCE_COMMIT)
+    if old_cls is None:
+        return "### Path clearance: no git, no reference certifier\n", np.nan
+    rows, ratios, bad = [], [], 0
+    for name, placement in mbm_tasks(per_family, families, root):
+        if not placement.usable:
+            continue
+        task = placement.task
+        g = prepare_grasp(task.grasp, "swept")
+        checker = SafetyChecker(task.robot, task.scene, g.attached)
+        r = plan(checker, task.start, task.goal, seed=task.seed, time_limit_s=task.time_limit_s)
+        if not r.solved:
+            continue
+        P = r.path
+        best = {"old": np.inf, "new": np.inf}
+        for _ in range(repeat):
+            for variant in ("old", "new"):  # alternating: load changes hit both alike
+                fresh = SafetyChecker(task.robot, task.scene, g.attached)
+                if variant == "old":
+                    fresh.motion = old_cls(fresh.validity, fresh.motion.settings)
+                fresh.certify_path(P)
+                t = time.perf_counter()
+                if variant == "old":
+                    lo_old, up_old = reference_path_clearance(fresh.motion, P)
+                else:
+                    pc = fresh.path_clearance(P)
+                best[variant] = min(best[variant], time.perf_counter() - t)
+        overlap = pc.lower_m <= up_old and lo_old <= pc.upper_m
+        bad += not overlap
+        ratio = best["new"] / best["old"]
+        ratios.append(ratio)
+        rows.append(
+            [
+                name,
+                str(len(P)),
+                f"{best['old'] * 1e3:.1f}",
+                f"{best['new'] * 1e3:.1f}",
+                f"{ratio:.3f}",
+                f"[{lo_old * 1e3:.5f}, {up_old * 1e3:.5f}]",
+                f"[{pc.lower_m * 1e3:.5f}, {pc.upper_m * 1e3:.5f}]",
+                "yes" if overlap else "NO",
+            ]
+        )
+        print(
+            f"  {name:24s} old {best['old'] * 1e3:7.1f} new {best['new'] * 1e3:7.1f} ms",
+            file=sys.stderr,
+        )
+    head = ["problem", "waypoints", "old ms", "new ms", "new / old", "old bracket mm"]
+    head += ["new bracket mm", "overlap"]
+    med = float(np.median(ratios)) if ratios else np.nan
+    return (
+        f"### Path clearance (MBM paths, certified + swept; best of {repeat}, alternating)\n\n"
+        + table(head, rows)
+        + f"\n\nMedian new / old: {med:.3f} (target <= 0.33). `old`: the edge-by-edge "
+        f"search of commit `{CLEARANCE_COMMIT}`; both at `clearance_tol_m`. Brackets that "
+        f"do not overlap: {bad} (must be 0)."
+    ), med
+
+
 def bench_planners(tasks: dict, planners, seeds: int, time_limit_s: float) -> str:
     """Swept vs none per OMPL planner on the narrow tasks (the default planner's evidence)."""
     import dataclasses
@@ -597,7 +686,8 @@ def main() -> None:
         "--sections",
         default="state,edges,planning,mbm",
         help="comma-separated: state, edges, planning (shipped tasks), mbm (MotionBenchMaker), "
-        "planners (swept vs none per planner on the narrow tasks; not in the default)",
+        "planners (swept vs none per planner on the narrow tasks; not in the default), "
+        "clearance (path_clearance on MBM paths vs the old search; not in the default)",
     )
     ap.add_argument(
         "--planners", default="RRTConnect,BKPIECE1,LBKPIECE1", help="for --sections planners"
@@ -673,6 +763,15 @@ def main() -> None:
     if "planners" in sections:
         print(
             bench_planners(tasks, args.planners.split(","), args.seeds or 8, args.time_limit) + "\n"
+        )
+    if "clearance" in sections:
+        families = args.mbm_families.split(",") if args.mbm_families else None
+        text, med_clearance = bench_clearance(
+            args.mbm_problems or 2, families, args.mbm_dir, 2 if args.quick else 3
+        )
+        print(text + "\n")
+        targets.append(
+            ["MBM: path_clearance, new / old search (median)", f"{med_clearance:.2f}x", "<= 0.33x"]
         )
     if targets:
         print(
