@@ -129,22 +129,27 @@ def test_path_bracket_agrees_with_its_edges_and_leaves_the_cache_alone(demo_chec
         assert pc.pair is not None
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="python-fcl 0.7's GJK overestimates some polytope distances (here by 0.58 mm; "
-    "~1e-4 of the queries on near-obstacle demo edges, up to 3 cm): the bracket, like "
-    "every certified bound, is only as good as FCL's distances",
-)
-def test_fcl_distances_respect_the_motion_bound(demo_checker):
-    """Two configurations 2e-4 rad apart: FCL's distances differ by more than the pair can move.
+@pytest.mark.parametrize("compiled", [True, False])
+def test_pair_distances_are_lower_bounds_where_fcl_overestimates(demo_checker, compiled):
+    """Two configurations 2e-4 rad apart where python-fcl 0.7's GJK overestimates.
 
     The true distance (a QP over the two hulls) is 0.013922 m at ``q0`` and 0.013963 m at
-    ``q1``; FCL answers 0.014499 m at ``q0``.
+    ``q1``; FCL answers 0.014499 m at ``q0``. safeplan's pair distances are lower bounds
+    on both paths: the kernels' GJK bound, and FCL capped by the vertex gap along its
+    witness direction (``compiled=False``, looser where FCL's direction is off). The
+    kernels' bounds are tight, so they also respect the motion bound.
     """
     checker = demo_checker()
     v = checker.validity
+    if not compiled:
+        v.kernel = None
+    elif v.kernel is None:
+        pytest.skip("the compiled kernels are off")
     p = next(p for p in range(v.n_pairs) if v.pair_label(p) == ("forearm_link_1", "table"))
     q0 = np.array([-2.40531699, -1.48444079, 0.98933297, 2.5207836, 0.36453362, -1.90515664])
     q1 = np.array([-2.40534021, -1.48421914, 0.98927563, 2.52093104, 0.36517517, -1.90529303])
     (d0,), (d1,) = v.pair_distances([p], q0), v.pair_distances([p], q1)
-    assert abs(d0 - d1) <= checker.motion.weights[p] @ np.abs(q1 - q0)
+    assert d0 <= 0.013922 + 1e-7 and d1 <= 0.013963 + 1e-7
+    if compiled:  # tight (to GJK's 1e-10 relative gap), so within what the pair can move
+        assert d0 >= 0.013922 - 1e-7
+        assert abs(d0 - d1) <= checker.motion.weights[p] @ np.abs(q1 - q0)
