@@ -371,11 +371,16 @@ def set_pose(obj: fcl.CollisionObject, R: np.ndarray, t: np.ndarray) -> None:
 def signed_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> float:
     """Signed distance between ``a`` and ``b`` (negative when they penetrate), no witnesses.
 
-    Exact to rounding for polytopes (boxes, ``Convex``) and, for objects made by
+    Meant to be exact for polytopes (boxes, ``Convex``) and, for objects made by
     :func:`collision_object`, for spheres and capsules (measured through a point or
     a segment); cylinders and cones are measured on circumscribed polytopes, at most
-    0.48 % of the radius too small (see the module docstring). Never larger than
-    the true distance.
+    0.48 % of the radius too small (see the module docstring). But python-fcl 0.7's
+    GJK is sometimes wrong, in both directions: measured 0.58 mm and 3 cm too large
+    between hulls of arm links, 1.5 mm between a 628-vertex hull and a link, 0.178 m
+    instead of 0.097 m (or a penetration of 0.073 m) between two axis-aligned boxes.
+    Code that must not overestimate takes the answer as a hint only: the planner uses
+    its own GJK bounds (``planning.kernel``) or caps FCL's answer by the vertex gap along
+    FCL's witness direction; the clearance check caps it by the widest support gap.
     """
     if type(a) is _ProxiedObject or type(b) is _ProxiedObject:
         return _proxied_distance(a, b).distance_m

@@ -6,7 +6,8 @@ makes their FCL pieces. Boxes and hulls are used as they are. Curved primitives
 (spheres, cylinders, capsules, cones) are replaced by their circumscribed polytopes
 (:mod:`safeplan.geometry.circumscribe`, the rule the clearance check uses too), which
 contain them: a check on the polytope is conservative for the shape. The reason
-is FCL's GJK, which is exact to rounding between polytopes but overestimates
+is FCL's GJK, which is meant to be exact between polytopes (it is not always: see
+``ValidityChecker._fcl_lower_bound``; the planner's own GJK bounds are) but overestimates
 distances to curved shapes by up to ~1.5 % (measured against analytic
 distances), and the certified motion validator must never overestimate a
 distance. The vertices also give the bounding volumes (broadphase) and the

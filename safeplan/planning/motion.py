@@ -93,7 +93,8 @@ class CertificationSettings:
 
     Attributes:
         distance_slack_m: subtracted from every distance bound before it is trusted
-            (FCL is exact to ~1e-14 m between polytopes; this absorbs rounding in the poses).
+            (the kernels' GJK bounds are below the true distance by construction, tight to a
+            relative 1e-10; this absorbs rounding in the poses).
         min_motion_m: a sub-segment whose motion bound for a pair is below this while
             the pair is still uncertified is rejected (the bodies nearly touch there).
         max_evaluations: configurations evaluated for one edge before giving up (reject).
