@@ -57,7 +57,7 @@ NARROW_TASKS = ("divider", "narrow_shelf", "slot")
 
 
 def versions() -> str:
-    names = ("safeplan", "numpy", "ompl", "python-fcl", "pin")
+    names = ("safeplan", "numpy", "numba", "ompl", "python-fcl", "pin")
     found = []
     for n in names:
         try:

@@ -47,6 +47,13 @@ smaller end, so both directions get the same verdict. The work order:
   there, exactly, plus a second-order remainder. Joint motions that cancel (most
   straight joint-space segments) make it several times smaller than ``M`` on
   near-contact intervals, and the smaller of the two bounds is used.
+
+With numba (the default), :func:`.kernel.certify_edge` does all of this in one compiled
+call per edge, on the same bounds, with GJK distance bounds instead of FCL's
+(:mod:`.kernel`); what is described above is then the fallback path. The compiled
+path keeps each pair's GJK search state from edge to edge, so a bound may differ in
+its last ~1e-10 relative digits with the history; the verdict cache (an edge's verdict
+is kept, in both directions) makes repeated questions get the same answer.
 """
 
 from __future__ import annotations
