@@ -31,6 +31,10 @@ class Tolerances:
         lp_full_rows: above this many rows, the polytope's LPs are solved by row
             generation on a working set of rows (``adapters.highs_.RowGenerationLP``:
             the same optimum, HiGHS holding a few thousand rows instead of millions).
+        row_block: rows per block of the row-wise passes over large row tables (the
+            guaranteed polytope's widening, unit rows and reach tests): their
+            temporaries stay at a few MB whatever the number of rows, and the numbers
+            are those of the unblocked pass (``pose.polytope.row_blocks``).
         rotation: deviation of ``R^T R`` from identity accepted in a given rotation matrix.
         enclosure_round: relative pad for floating-point rounding of the guaranteed walls.
         enclosure_floor: smallest relative trust-region half-width.
@@ -190,6 +194,7 @@ class Tolerances:
     vertex_round: int = 10
     max_vertex_rows: int = 20000
     lp_full_rows: int = 5000
+    row_block: int = 16384
     rotation: float = 1e-6
     enclosure_round: float = 1e-12
     enclosure_floor: float = 1e-12

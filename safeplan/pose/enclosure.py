@@ -40,7 +40,7 @@ from safeplan.errors import EnclosureError, InconsistentDataError, SafeplanError
 from safeplan.pose.charts import Chart
 from safeplan.pose.constraints import batch_rows
 from safeplan.pose.features import FeatureBatch
-from safeplan.pose.polytope import PosePolytope, RowTable
+from safeplan.pose.polytope import PosePolytope, RowTable, frozen, row_blocks
 from safeplan.pose.taylor import Box
 from safeplan.tolerances import TOL
 
@@ -62,7 +62,9 @@ class RowStack:
         rows: row origins.
         reach_unit: (m,) row units per unit of the row's sense combination.
         eps: (m,) the combination's bound.
-        y_xi: (m, n) chart deviation of the row's projected pose from the nominal.
+        y_feature: (k, n) chart deviation of each feature's projected pose from the
+            nominal (batch by batch); ``y_index`` (m,) the row's entry in it (see
+            :attr:`y_xi`).
         batch: (m,) index of the row's batch; ``member`` (m,) its feature within the
             batch; ``var`` (m,) its design row; ``side`` (m,) +1 upper, -1 lower wall.
     """
@@ -72,11 +74,17 @@ class RowStack:
     rows: RowTable
     reach_unit: np.ndarray
     eps: np.ndarray
-    y_xi: np.ndarray
+    y_feature: np.ndarray
+    y_index: np.ndarray
     batch: np.ndarray
     member: np.ndarray
     var: np.ndarray
     side: np.ndarray
+
+    @property
+    def y_xi(self) -> np.ndarray:
+        """(m, n) chart deviation of each row's projected pose from the nominal."""
+        return self.y_feature[self.y_index]
 
 
 def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowStack:
@@ -84,6 +92,8 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
     parts: dict[str, list] = {k: [] for k in ("A", "b", "reach", "eps", "y", "bi", "i", "j", "s")}
     tables = []
     x_nom = chart.x_nominal
+    y_feature = []
+    offset = 0
     for bi, (batch, (R_y, t_y)) in enumerate(zip(batches, projected, strict=True)):
         N, reach_unit, x_y = batch_rows(batch, chart, R_y, t_y)
         design = batch.rows
@@ -100,35 +110,44 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
         parts["b"].append(np.concatenate([centre + reach, reach - centre], axis=1).reshape(-1))
         parts["reach"].append(np.tile(reach_unit, (1, 2)).reshape(-1))
         parts["eps"].append(np.tile(eps, (1, 2)).reshape(-1))
-        parts["y"].append(np.repeat(x_y - x_nom, 2 * m, axis=0))
-        parts["bi"].append(np.full(2 * m * k, bi))
-        parts["i"].append(np.repeat(np.arange(k), 2 * m))
-        parts["j"].append(np.tile(np.concatenate([np.arange(m)] * 2), k))
-        parts["s"].append(np.tile(np.repeat([1, -1], m), k))
+        # one deviation per feature (the rows index it): an (m, n) copy would weigh as A
+        y_feature.append(x_y - x_nom)
+        parts["y"].append(np.repeat(np.arange(offset, offset + k, dtype=np.int32), 2 * m))
+        offset += k
+        parts["bi"].append(np.full(2 * m * k, bi, dtype=np.int32))
+        parts["i"].append(np.repeat(np.arange(k, dtype=np.int32), 2 * m))
+        parts["j"].append(np.tile(np.concatenate([np.arange(m, dtype=np.int32)] * 2), k))
+        parts["s"].append(np.tile(np.repeat(np.array([1, -1], dtype=np.int8), m), k))
+        # the names as one shared str object per variable (8 bytes a row, not a
+        # fixed-width unicode cell of the longest name)
+        names = np.empty(len(design.names), dtype=object)
+        names[:] = list(design.names)
         tables.append(
-            RowTable(
-                np.repeat(batch.indices, 2 * m),
-                np.tile(np.array(design.names), 2 * k),
-                np.tile(np.repeat([1, -1], m), k),
-            )
+            RowTable(np.repeat(batch.indices, 2 * m), np.tile(names, 2 * k), parts["s"][-1])
         )
     rows = RowTable.concatenate(tables)
+    del tables
     order = np.argsort(rows.feature, kind="stable")  # rows in feature order
+    rows = rows.take(order)
 
     def cat(key: str) -> np.ndarray:
-        return np.concatenate(parts[key])[order]
+        out = np.concatenate(parts.pop(key))[order]
+        return frozen(out)
 
+    A = np.vstack(parts.pop("A"))[order]
+    side = cat("s")
     return RowStack(
-        np.vstack(parts["A"])[order],
+        frozen(A),
         cat("b"),
-        rows.take(order),
+        RowTable(rows.feature, rows.variable, side),
         cat("reach"),
         cat("eps"),
-        np.vstack(parts["y"])[order],
+        frozen(np.vstack(y_feature) if y_feature else np.zeros((0, chart.dim))),
+        cat("y"),
         cat("bi"),
         cat("i"),
         cat("j"),
-        cat("s"),
+        side,
     )
 
 
@@ -176,18 +195,23 @@ def row_intervals(
     row's sense-unit gradient ``a`` (row j of ``J^-1`` at the feature's ``y``).
     """
     c, g, M, lo, hi = sur if sur is not None else surrogates(stack, batches, chart, box)
-    a = stack.A / stack.reach_unit[:, None]  # sense-unit gradient, signed by the wall
-    a = a * stack.side[:, None]
-    gg = np.sum(g * g, axis=1)
-    lam = np.where(gg > 0.0, np.sum(a * g, axis=1) / np.where(gg > 0.0, gg, 1.0), 0.0)
-    mismatch = box.sup_linear(a - lam[:, None] * g)
-    C = -np.sum(a * stack.y_xi, axis=1) - lam * c
-    spread = np.abs(lam) * M + mismatch
-    U = np.maximum(lam * lo, lam * hi) + C + spread
-    L = np.minimum(lam * lo, lam * hi) + C - spread
-    # floating-point rounding of the few operations above
-    pad = TOL.enclosure_round * (np.abs(U) + np.abs(L) + stack.eps)
-    return L - pad, U + pad
+    m = stack.A.shape[0]
+    L_out, U_out = np.empty(m), np.empty(m)
+    for r in row_blocks(m):  # row by row: blocks bound the (m, n) temporaries
+        a = stack.A[r] / stack.reach_unit[r, None]  # sense-unit gradient, signed by the wall
+        a = a * stack.side[r, None]
+        g_r = g[r]
+        gg = np.sum(g_r * g_r, axis=1)
+        lam = np.where(gg > 0.0, np.sum(a * g_r, axis=1) / np.where(gg > 0.0, gg, 1.0), 0.0)
+        mismatch = box.sup_linear(a - lam[:, None] * g_r)
+        C = -np.sum(a * stack.y_feature[stack.y_index[r]], axis=1) - lam * c[r]
+        spread = np.abs(lam) * M[r] + mismatch
+        U = np.maximum(lam * lo[r], lam * hi[r]) + C + spread
+        L = np.minimum(lam * lo[r], lam * hi[r]) + C - spread
+        # floating-point rounding of the few operations above
+        pad = TOL.enclosure_round * (np.abs(U) + np.abs(L) + stack.eps[r])
+        L_out[r], U_out[r] = L - pad, U + pad
+    return L_out, U_out
 
 
 def nominal_rows(
@@ -200,17 +224,32 @@ def nominal_rows(
     Returns the rows, their right-hand sides and the first-order rows they belong to.
     """
     c, g, M, lo, hi = sur
-    G = g * stack.side[:, None]
+    m = g.shape[0]
     rhs = np.where(stack.side > 0, hi + M - c, c + M - lo)
     rhs = rhs + TOL.enclosure_round * (np.abs(rhs) + np.abs(c) + stack.eps)
-    norm = np.linalg.norm(G, axis=1)
+    norm = np.empty(m)
+    for r in row_blocks(m):
+        norm[r] = np.linalg.norm(g[r] * stack.side[r, None], axis=1)
     keep = norm > TOL.zero
-    G, rhs = G[keep] / norm[keep, None], rhs[keep] / norm[keep]
-    b = rhs + G @ x_nom
+    kept = np.nonzero(keep)[0]
+    G = np.empty((kept.shape[0], g.shape[1]))
+    for r in row_blocks(kept.shape[0]):  # in blocks of kept rows: no (m, n) temporaries
+        k = kept[r]
+        G[r] = (g[k] * stack.side[k, None]) / norm[k, None]
+        if F.shape[0]:
+            G[r] = G[r] - (G[r] @ F.T) @ F
+    rhs = rhs[keep] / norm[keep]
     if F.shape[0]:
-        b = b - (G @ F.T) @ (F @ x_nom)
-        G = G - (G @ F.T) @ F
-    return G, b, np.nonzero(keep)[0]
+        # b from the rows before their projection (as G @ x_nom of the unprojected G)
+        b = np.empty(kept.shape[0])
+        for r in row_blocks(kept.shape[0]):
+            k = kept[r]
+            G0 = (g[k] * stack.side[k, None]) / norm[k, None]
+            b[r] = rhs[r] + G0 @ x_nom
+            b[r] = b[r] - (G0 @ F.T) @ (F @ x_nom)
+    else:
+        b = rhs + G @ x_nom
+    return G, b, kept
 
 
 def widening(
@@ -253,8 +292,8 @@ _FULL_RANK = 1e3 * TOL.null_space
 
 
 def _reach_in_box(
-    A: np.ndarray,
-    b: np.ndarray,
+    A_parts: Sequence[np.ndarray],
+    b_parts: Sequence[np.ndarray],
     x_nom: np.ndarray,
     T: np.ndarray,
     F: np.ndarray,
@@ -263,6 +302,8 @@ def _reach_in_box(
 ) -> np.ndarray | None:
     """(n,) ``max |u_k|`` over ``{A x <= b, x = x_nom + T u, |u| <= clip, F x = F x_nom}``.
 
+    ``A`` and ``b`` are given as parts stacked in order (``A_parts``, ``b_parts``): the
+    rows in ``u`` are made from them block by block, never stacked in ``x``.
     ``clip >= 1`` keeps the LPs bounded while showing how far past the box
     ``|u| <= 1`` the polytope reaches. Returns None when that set is empty: an
     "infeasible" status is only believed after a phase-one LP finds a positive
@@ -272,21 +313,23 @@ def _reach_in_box(
     rows numbered from the ``2k`` slice rows, then ``A``); a direction whose answer
     does not verify is solved over every row (:func:`_reach_full`).
     """
-    n = A.shape[1]
+    n = A_parts[0].shape[1]
     FT = F @ T  # the slice F x = F x_nom is F T u = 0
-    rows = _unit_rows(
-        np.vstack([FT, -FT, A @ T]), np.concatenate([np.zeros(2 * F.shape[0]), b - A @ x_nom])
-    )
-    if rows is None:  # a row of (almost) no extent in u: leave it to the full LP
+    unit = _UnitRows(np.vstack([FT, -FT]), np.zeros(2 * F.shape[0]), A_parts, b_parts, T, x_nom)
+    if not unit.ok:  # a row of (almost) no extent in u: leave it to the full LP
+        A, b = np.vstack(A_parts), np.concatenate(b_parts)
         return _reach_full(A, b, x_nom, T, F, clip, np.arange(n))
-    inside = _reach_inside_unit_box(rows[0], rows[1], 2 * F.shape[0], hints)
+    inside = _reach_inside_unit_box(unit, 2 * F.shape[0], hints)
     if inside is not None:
         return inside
+    rows = unit.table()
     values, _ = _axis_maxima(rows[0], rows[1], clip, 2 * F.shape[0], hints)
     values = np.maximum(values[:n], values[n:])  # nan stays nan
     reach = np.maximum(values, 0.0)
     todo = np.nonzero(np.isnan(values))[0]
     if todo.size:
+        del rows, values
+        A, b = np.vstack(A_parts), np.concatenate(b_parts)
         rest = _reach_full(A, b, x_nom, T, F, clip, todo)
         if rest is None:
             return None
@@ -294,9 +337,7 @@ def _reach_in_box(
     return reach
 
 
-def _reach_inside_unit_box(
-    A: np.ndarray, b: np.ndarray, n_always: int, hints: list | None
-) -> np.ndarray | None:
+def _reach_inside_unit_box(unit: _UnitRows, n_always: int, hints: list | None) -> np.ndarray | None:
     """``max |u_k|`` over ``{A u <= b}`` when a cheap LP proves that set inside ``|u| < 1``.
 
     Over the unit box only the rows that reach into it matter (``|a|_1 >= b``; the
@@ -306,32 +347,98 @@ def _reach_inside_unit_box(
     to one outside would cross the box's boundary within the set), so these are
     its maxima over any larger box too. Otherwise (or with no verified LP answer)
     None: the caller solves over every row. ``hints`` are translated both ways.
+
+    ``unit``: the rows ``A u <= b`` (unit rows), made block by block: only the rows
+    that reach into the box are ever held.
     """
-    m, n = A.shape
-    reach_in = np.sum(np.abs(A), axis=1) * (1.0 + TOL.enclosure_prune) >= b
-    reach_in[:n_always] = True
+    m, n = unit.m, unit.n
+    reach_in = np.empty(m, dtype=bool)
+    kept_A, kept_b = [], []
+    for r, A_r, b_r in unit.blocks():
+        into = np.sum(np.abs(A_r), axis=1) * (1.0 + TOL.enclosure_prune) >= b_r
+        into[: max(n_always - r.start, 0)] = True
+        reach_in[r] = into
+        kept_A.append(A_r[into])
+        kept_b.append(b_r[into])
     idx = np.nonzero(reach_in)[0]
     if idx.shape[0] < n or idx.shape[0] == m:
         return None  # nothing to gain, or too few rows to bound the box
+    A_in, b_in = np.vstack(kept_A), np.concatenate(kept_b)
+    del kept_A, kept_b
     pos = np.full(m, -1)
     pos[idx] = np.arange(idx.shape[0])
-
-    def down(h):
-        if h is None:
-            return None
-        if isinstance(h, (list, tuple)):
-            return [down(x) for x in h]
-        rows, codes = h[h >= 0], h[h < 0]
-        return np.concatenate([pos[rows[pos[rows] >= 0]], codes])
-
-    sub = [down(h) for h in hints] if hints is not None else None
-    values, _ = _axis_maxima(A[idx], b[idx], 1.0, n_always, sub)
+    sub = [_renumber(h, pos) for h in hints] if hints is not None else None
+    del pos
+    values, _ = _axis_maxima(A_in, b_in, 1.0, n_always, sub)
     reach = np.maximum(values[:n], values[n:])
     if np.any(np.isnan(reach)) or not np.all(reach <= 1.0 - TOL.enclosure_strict):
         return None
     if hints is not None and sub is not None:
         hints[:] = [None if h is None else np.concatenate([idx[h[h >= 0]], h[h < 0]]) for h in sub]
     return np.maximum(reach, 0.0)
+
+
+def _renumber(h, pos: np.ndarray):
+    """Hint ``h`` (rows and codes, or a list of such) with its rows renumbered by ``pos``.
+
+    Rows that ``pos`` drops (``-1``) leave the hint; codes (negative) stay.
+    """
+    if h is None:
+        return None
+    if isinstance(h, (list, tuple)):
+        return [_renumber(x, pos) for x in h]
+    rows, codes = h[h >= 0], h[h < 0]
+    return np.concatenate([pos[rows[pos[rows] >= 0]], codes])
+
+
+class _UnitRows:
+    """The rows ``[head_A; A T] u <= [head_b; b - A x_nom]`` made unit (:func:`_unit_rows`).
+
+    ``A`` and ``b`` come in parts stacked in order. The row norms are found in one
+    pass (``ok``: the test of :func:`_unit_rows`); the unit rows are then made again
+    block by block (:meth:`blocks`, the same numbers every time) or as one table
+    (:meth:`table`), so the (m, n) table exists only when the caller needs it whole.
+    """
+
+    def __init__(self, head_A, head_b, A_parts, b_parts, T, x_nom) -> None:
+        self.head_A, self.head_b = head_A, head_b
+        self.parts = list(zip(A_parts, b_parts, strict=True))
+        self.T, self.x_nom = T, x_nom
+        self.n = T.shape[1]
+        self.m = head_A.shape[0] + sum(P.shape[0] for P, _ in self.parts)
+        self.norms = np.empty(self.m)
+        self.b = np.empty(self.m)
+        for r, A_r, b_r in self._raw():
+            self.norms[r] = np.sqrt(np.einsum("ij,ij->i", A_r, A_r))
+            self.b[r] = b_r
+        self.ok = _norms_ok(self.norms, self.b)
+        if self.ok:
+            self.b /= self.norms
+
+    def _raw(self):
+        """(rows, A T block, b - A x_nom block) before scaling, head first."""
+        h = self.head_A.shape[0]
+        if h:
+            yield slice(0, h), self.head_A, self.head_b
+        at = h
+        for P, q in self.parts:
+            for r in row_blocks(P.shape[0]):
+                k = r.stop - r.start
+                yield slice(at, at + k), P[r] @ self.T, q[r] - P[r] @ self.x_nom
+                at += k
+
+    def blocks(self):
+        """(rows, unit rows, right-hand sides) block by block."""
+        for r, A_r, _ in self._raw():
+            yield r, A_r / self.norms[r, None], self.b[r]
+
+    def table(self) -> tuple[np.ndarray, np.ndarray]:
+        """All unit rows and right-hand sides: (m, n), (m,)."""
+        Au = np.empty((self.m, self.n))
+        for r, A_r, _ in self._raw():
+            Au[r] = A_r
+            Au[r] /= self.norms[r, None]
+        return Au, self.b
 
 
 def _reach_full(
@@ -390,6 +497,13 @@ def _reach_full(
     return reach
 
 
+def _norms_ok(norms: np.ndarray, b: np.ndarray) -> bool:
+    """The test of :func:`_unit_rows` on the row norms."""
+    if not (norms.size and np.all(np.isfinite(b)) and np.all(np.isfinite(norms))):
+        return False
+    return bool(np.all(norms > TOL.rowgen_min_norm * float(np.max(norms))))
+
+
 def _unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """``A x <= b`` with every row scaled to unit norm.
 
@@ -397,10 +511,11 @@ def _unit_rows(A: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray] | 
     (a rounding residue of the free-direction projection, say) is all but ignored by
     the LP tolerances in its own scale, and made unit it would become a real wall.
     """
-    norms = np.sqrt(np.einsum("ij,ij->i", A, A))
-    if not (norms.size and np.all(np.isfinite(b)) and np.all(np.isfinite(norms))):
-        return None
-    if not np.all(norms > TOL.rowgen_min_norm * float(np.max(norms))):
+    m = A.shape[0]
+    norms = np.empty(m)
+    for r in row_blocks(m):
+        norms[r] = np.sqrt(np.einsum("ij,ij->i", A[r], A[r]))
+    if not _norms_ok(norms, b):
         return None
     return A / norms[:, None], b / norms
 
@@ -470,14 +585,9 @@ def _axis_maxima(
         chosen[:n_always] = True
         for h in (h for hs in old for h in hs):
             chosen[h[(h >= 0) & (h < m)]] = True
-        # first walls on each ray u = s c: smallest b_i / (a_i . c) with a_i . c > 0
-        AC = np.hstack([A, -A])[:, pending]  # a_i . c for the directions c = +-e_k
-        hit = np.full(AC.shape, np.inf)
-        np.divide(b[:, None], AC, out=hit, where=AC > TOL.zero)
         k_seed = min(_ROWGEN_SEED, m)
         if k_seed:
-            first = np.argpartition(hit, k_seed - 1, axis=0)[:k_seed]
-            chosen[first[np.isfinite(np.take_along_axis(hit, first, axis=0))]] = True
+            chosen[_first_walls(A, b, pending, k_seed)] = True
         lower, upper = np.full(n, -bound), np.full(n, bound)
         for _ in range(_ROWGEN_ROUNDS):
             idx = np.nonzero(chosen)[0]
@@ -505,6 +615,39 @@ def _axis_maxima(
     if hints is not None:
         hints[:] = active
     return values, X
+
+
+def _first_walls(A: np.ndarray, b: np.ndarray, pending: list, k_seed: int) -> np.ndarray:
+    """Rows the rays ``u = s c`` meet first: the ``k_seed`` smallest ``b_i / (a_i . c)`` each.
+
+    Over the rows with ``a_i . c > 0``, for the directions ``c = +-e_k`` numbered as
+    in :func:`_axis_maxima` (``pending``). Row blocks keep only their ``k_seed``
+    best candidates per direction, so no (m, directions) table is held.
+    """
+    n = A.shape[1]
+    cols = np.asarray(pending)
+    axis, sign = cols % n, np.where(cols < n, 1.0, -1.0)
+    best_hit = np.full((0, cols.shape[0]), np.inf)
+    best_row = np.zeros((0, cols.shape[0]), dtype=np.int64)
+    for r in row_blocks(A.shape[0]):
+        AC = A[r][:, axis] * sign  # a_i . c for the directions c = +-e_k
+        hit = np.full(AC.shape, np.inf)
+        np.divide(b[r, None], AC, out=hit, where=AC > TOL.zero)
+        del AC
+        rows = _smallest(hit, k_seed) + r.start
+        hit = np.take_along_axis(hit, rows - r.start, axis=0)
+        hit, rows = np.vstack([best_hit, hit]), np.vstack([best_row, rows])
+        first = _smallest(hit, k_seed)
+        best_hit = np.take_along_axis(hit, first, axis=0)
+        best_row = np.take_along_axis(rows, first, axis=0)
+    return best_row[np.isfinite(best_hit)]
+
+
+def _smallest(X: np.ndarray, k: int) -> np.ndarray:
+    """(min(k, rows), cols) row indices of the ``k`` smallest entries of each column of ``X``."""
+    if X.shape[0] <= k:
+        return np.broadcast_to(np.arange(X.shape[0])[:, None], X.shape).copy()
+    return np.argpartition(X, k - 1, axis=0)[:k]
 
 
 def _active_set(excess: np.ndarray, b: np.ndarray, u: np.ndarray, bound: float) -> np.ndarray:
@@ -585,12 +728,14 @@ def _certify_square(
         return np.zeros(0, dtype=bool), np.zeros(0), np.zeros((0, n))
     H = np.array(acts, dtype=np.int64).reshape(K, n)
     valid = np.all((H < m) & (H >= -2 * n), axis=1)
-    idx = np.where(H >= 0, H, m - 1 - H)  # rows of [A; I; -I]
-    idx = np.where(valid[:, None], idx, 0)
-    ext = np.vstack([A, np.eye(n), -np.eye(n)])
-    N = ext[idx]  # (K, n, n)
-    r = np.concatenate([b, np.full(2 * n, bound)])[idx]
-    tight = np.concatenate([slack, np.full(2 * n, TOL.rowgen_slack * (1.0 + bound))])[idx]
+    H = np.where(valid[:, None], H, 0)
+    is_row = H >= 0
+    at = np.where(is_row, H, 0)
+    code = np.where(is_row, 0, -1 - H)  # -1 - j: u_j <= bound, -1 - n - j: -u_j <= bound
+    E = np.vstack([np.eye(n), -np.eye(n)])
+    N = np.where(is_row[:, :, None], A[at], E[code])  # (K, n, n): rows of [A; I; -I]
+    r = np.where(is_row, b[at], bound)
+    tight = np.where(is_row, slack[at], TOL.rowgen_slack * (1.0 + bound))
     try:
         y = np.linalg.solve(np.swapaxes(N, 1, 2), C[:, :, None])[:, :, 0]
         U = np.linalg.solve(N, r[:, :, None])[:, :, 0]
@@ -605,10 +750,11 @@ def _certify_square(
         on = y > tol_y[:, None]
         resid = np.abs(np.einsum("kij,kj->ki", N, U) - r)
         comp = np.all((resid <= tight) | ~on, axis=1)
-        excess = A @ np.ascontiguousarray(U.T) - (b + slack)[:, None]
-        primal = np.all(excess <= 0.0, axis=0) & np.all(
-            np.abs(U) <= bound + TOL.rowgen_slack * (1.0 + bound), axis=1
-        )
+        Ut = np.ascontiguousarray(U.T)
+        primal = np.all(np.abs(U) <= bound + TOL.rowgen_slack * (1.0 + bound), axis=1)
+        for blk in row_blocks(m):  # A u - (b + slack) <= 0 for every row, block by block
+            excess = A[blk] @ Ut - (b[blk] + slack[blk])[:, None]
+            primal &= np.all(excess <= 0.0, axis=0)
     ok = valid & finite & dual & comp & primal
     return ok, np.einsum("ki,ki->k", C, U), U
 
@@ -827,12 +973,18 @@ def _first_order_reach(
     s_min, s_max = float(np.sqrt(max(ev[0], 0.0))), float(np.sqrt(max(ev[-1], 0.0)))
     if not s_min > _FULL_RANK * max(s_max, 1.0):
         return None
-    Au, bu = A @ T0, b - A @ x0
     if within is not None:
         Wi = np.linalg.inv(within) @ T0  # v = Wi u
-        into = np.sum(np.abs(A @ within), axis=1) * (1.0 + TOL.enclosure_prune) >= bu
-        Au, bu = np.vstack([Au[into], Wi, -Wi]), np.concatenate([bu[into], np.ones(2 * n)])
-    rows = _unit_rows(Au, bu)
+        into = np.zeros(A.shape[0], dtype=bool)
+        for r in row_blocks(A.shape[0]):
+            bu_r = b[r] - A[r] @ x0
+            into[r] = np.sum(np.abs(A[r] @ within), axis=1) * (1.0 + TOL.enclosure_prune) >= bu_r
+        Ak, bk = A[into], b[into]
+        Au, bu = np.vstack([Ak @ T0, Wi, -Wi]), np.concatenate([bk - Ak @ x0, np.ones(2 * n)])
+        rows = _unit_rows(Au, bu)
+    else:
+        unit = _UnitRows(np.zeros((0, n)), np.zeros(0), (A,), (b,), T0, x0)
+        rows = unit.table() if unit.ok else None
     if rows is None:
         return None
     scale = float(np.median(rows[1]))  # v = u / scale is of order one in the polytope
@@ -865,12 +1017,14 @@ def _hold_first_order(
     b: np.ndarray,
     A1: np.ndarray,
     b1: np.ndarray,
+    kept: np.ndarray,
     x_nom: np.ndarray,
     T_fo: np.ndarray,
 ) -> np.ndarray:
     """Right-hand sides of the nominal rows ``G x <= b`` moved out to hold the first-order polytope.
 
-    Nominal row j is close to its first-order row ``A1_j x <= b1_j``. On the
+    Nominal row j is close to its first-order row ``A1_j x <= b1_j`` (first-order
+    row ``kept[j]``: ``A1`` and ``b1`` are the first-order rows, indexed here). On the
     first-order polytope, which lies in ``x_nom + T_fo u`` (``|u|_inf <= 1``),
     ``G_j . x = A1_j . x + d_j . x <= b1_j + d_j . x_nom + sum_k |d_j . T_fo_k|`` with
     ``d_j = G_j - A1_j`` (both orthogonal to the free directions). Moving a wall out
@@ -878,10 +1032,14 @@ def _hold_first_order(
     walls hardly move; the trust-region search still proves the moved polytope
     inside its box.
     """
-    d = G - A1
-    reach = b1 + d @ x_nom + np.sum(np.abs(d @ T_fo), axis=1)
-    reach = reach + TOL.enclosure_round * (np.abs(reach) + np.abs(b1))
-    return np.maximum(b, reach)
+    out = np.empty(G.shape[0])
+    for r in row_blocks(G.shape[0]):  # in row blocks: no (m, n) temporaries
+        k = kept[r]
+        d = G[r] - A1[k]
+        reach = b1[k] + d @ x_nom + np.sum(np.abs(d @ T_fo), axis=1)
+        reach = reach + TOL.enclosure_round * (np.abs(reach) + np.abs(b1[k]))
+        out[r] = np.maximum(b[r], reach)
+    return out
 
 
 def _with_nominal_rows(hints: list, kept: np.ndarray, m_first: int) -> list:
@@ -938,27 +1096,31 @@ def _search(
         sur = surrogates(stack, batches, chart, box)
         W = widening(stack, batches, chart, box, sur)
         G, b_nom, kept = nominal_rows(stack, sur, x_nom, F)
+        del sur  # (m, n) gradients: not needed past the walls
         if hold is not None:
-            b_nom = _hold_first_order(G, b_nom, A[kept], hold[0][kept], x_nom, hold[1])
+            b_nom = _hold_first_order(G, b_nom, A, hold[0], kept, x_nom, hold[1])
         if last is None:  # hints of the first-order LPs: try the nominal rows of their walls
             hints = _with_nominal_rows(hints, kept, A.shape[0])
         reach = _reach_in_box(
-            np.vstack([A, G]),
-            np.concatenate([b0 + W, b_nom]),
+            (A, G),
+            (b0 + W, b_nom),
             x_nom,
             T,
             F,
             TOL.enclosure_clip,
             hints,
         )
-        last = _Try(T, W, reach, G, b_nom, kept)
+        # only an accepted try keeps its nominal rows (the caller reads them from it)
+        last = _Try(T, W, reach)
         unknown = unknown or (reach is not None and bool(np.any(np.isinf(reach))))
         if reach is None:
             # no consistent pose in B; a larger box would only loosen the walls
             break
         inside = bool(np.all(reach <= 1.0 - TOL.enclosure_strict))
         if inside:
-            best = last
+            best = last = _Try(T, W, reach, G, b_nom, kept)
+        del G, b_nom, kept
+        if inside:
             # the first box hugs the first-order polytope (_FIRST_BOX): when it already
             # holds its own widened polytope, shrinking onto it would gain little
             near = TOL.enclosure_first_accept if it == 0 else TOL.enclosure_converged
@@ -1066,9 +1228,10 @@ def guaranteed_polytope(
             raise _not_closing(stack, batches, chart, last.T if last is not None else T, F)
     assert best is not None
     assert best.G is not None and best.b_nom is not None and best.kept is not None  # set by _search
+    del last, bases
     return PosePolytope(
-        np.vstack([A, best.G]),
-        np.concatenate([b0 + best.W, best.b_nom]),
+        frozen(np.vstack([A, best.G])),
+        frozen(np.concatenate([b0 + best.W, best.b_nom])),
         first_order.x_nominal,
         chart.name,
         RowTable.concatenate([stack.rows, stack.rows.take(best.kept)]),

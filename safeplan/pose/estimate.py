@@ -18,7 +18,7 @@ from safeplan.pose.diagnosis import diagnose_conflict, linear_conflict, listed
 from safeplan.pose.enclosure import RowStack, guaranteed_polytope, stack_rows
 from safeplan.pose.features import Feature, FeatureBatch, anchor_batches, group_features
 from safeplan.pose.nominal import NominalResult, estimate_nominal
-from safeplan.pose.polytope import PosePolytope
+from safeplan.pose.polytope import PosePolytope, frozen
 from safeplan.pose.projection import project_nominal
 from safeplan.tolerances import TOL
 
@@ -246,7 +246,7 @@ def _first_order(
     F = np.zeros((0, chart.dim))
     if free is not None and free.shape[0]:
         F = chart_directions(chart, free)
-        A = A - (A @ F.T) @ F
+        A = frozen(A - (A @ F.T) @ F)
     P = PosePolytope(A, stack.b, chart.x_nominal, chart.name, stack.rows, chart.axis_names)
     return P, F
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from itertools import pairwise
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -28,6 +29,52 @@ __all__ = ["GUARANTEES", "PosePolytope", "RowOrigin", "RowTable"]
 
 #: what a polytope claims: every exactly consistent pose (near the nominal), or first order
 GUARANTEES = ("rigorous", "first_order")
+
+
+def row_blocks(m: int, block: int | None = None) -> list[slice]:
+    """Slices of ``range(m)`` in blocks of about ``block`` rows (default ``TOL.row_block``).
+
+    No block has a single row unless ``m == 1``: a one-row matrix product takes
+    another BLAS path (a dot product instead of a matrix product) whose rounding can
+    differ in the last bit, and blocked passes must give the unblocked numbers.
+    """
+    size = max(int(block if block is not None else TOL.row_block), 2)
+    cuts = [*range(0, m, size), m]
+    if len(cuts) > 2 and cuts[-1] - cuts[-2] == 1:
+        del cuts[-2]  # the last block would hold one row: merge it into the one before
+    return [slice(a, e) for a, e in pairwise(cuts)]
+
+
+def _immutable(a) -> np.ndarray:
+    """``a`` as a float array nobody can write: itself when it already is one, else a copy.
+
+    An array counts as immutable when it and every array it views are read-only and
+    the last of them owns its memory; anything else (a caller's writable array, a list,
+    another dtype) is copied, so a polytope never changes under its owner's feet.
+    """
+    if isinstance(a, np.ndarray) and a.dtype == np.float64:
+        root = a
+        while isinstance(root, np.ndarray) and not root.flags.writeable:
+            if root.base is None:
+                return a
+            root = root.base
+    return np.array(a, dtype=float)
+
+
+def _all_finite(A: np.ndarray) -> bool:
+    """``np.all(np.isfinite(A))`` in row blocks (no (m, n) temporary for large tables)."""
+    if A.ndim != 2:
+        return bool(np.all(np.isfinite(A)))
+    return all(bool(np.all(np.isfinite(A[s]))) for s in row_blocks(A.shape[0]))
+
+
+def frozen(a: np.ndarray) -> np.ndarray:
+    """``a`` (an array the caller owns and hands over) made read-only, without a copy.
+
+    A polytope built from it keeps it instead of copying (:func:`_immutable`).
+    """
+    a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -116,15 +163,15 @@ class PosePolytope:
     _two_sided_free: bool = field(init=False, repr=False, compare=False, default=False)
 
     def __post_init__(self) -> None:
-        A = np.array(self.A, dtype=float)
-        b = np.array(self.b, dtype=float).reshape(-1)
-        x = np.array(self.x_nominal, dtype=float).reshape(-1)
+        A = _immutable(self.A)
+        b = _immutable(self.b).reshape(-1)
+        x = _immutable(self.x_nominal).reshape(-1)
         if A.ndim != 2 or A.shape[0] != b.shape[0] or A.shape[1] != x.shape[0]:
             raise InvalidInputError(
                 f"shapes do not match: A {A.shape}, b {b.shape}, x_nominal {x.shape}",
                 where="polytope",
             )
-        if not (np.all(np.isfinite(A)) and np.all(np.isfinite(b)) and np.all(np.isfinite(x))):
+        if not (_all_finite(A) and np.all(np.isfinite(b)) and np.all(np.isfinite(x))):
             raise InvalidInputError("A, b and x_nominal must be finite", where="polytope")
         for name, arr in (("A", A), ("b", b), ("x_nominal", x)):
             arr.setflags(write=False)
@@ -235,20 +282,46 @@ class PosePolytope:
 
     @cached_property
     def _paired_rows(self) -> bool:
-        """True when every row ``a`` has a row ``-a`` (so the recession cone is the null space)."""
-        key = self.A / np.linalg.norm(self.A, axis=1, keepdims=True)
-        np.round(key, 9, out=key)
-        key += 0.0  # -0.0 -> 0.0, so that equal rows have equal bytes
-        # rows compared as byte strings, sorted once and looked up in blocks (not
-        # hashed as Python tuples: memory stays a few copies of A)
-        known = np.unique(_row_bytes(key))
-        step = 100_000
-        for i in range(0, self.m, step):
-            neg = _row_bytes(-key[i : i + step])
-            at = np.minimum(np.searchsorted(known, neg), known.size - 1)
-            if not np.all(known[at] == neg):
-                return False
+        """True when every row ``a`` has a row ``-a`` (so the recession cone is the null space).
+
+        Rows are compared by their unit normals rounded to 9 decimals (``-0.0`` made
+        ``0.0``), exactly. Each is first looked up by a 64-bit hash of its bytes
+        among the sorted hashes of all rows (numbers, not 48-byte strings: sorting and
+        searching stay fast at millions of rows); a row whose opposite's hash is
+        absent has no opposite, and a hash that is found is confirmed by comparing
+        the rows themselves (every row sharing that hash, on a collision).
+        """
+        m = self.m
+        if m == 0:
+            return True
+        h = np.empty(m, dtype=np.uint64)  # hashes of the rows
+        hn = np.empty(m, dtype=np.uint64)  # hashes of their opposites
+        for r in row_blocks(m):
+            key = self._row_key(r)
+            h[r], hn[r] = _row_hash(key), _row_hash(_neg_key(key))
+        order, order_n = np.argsort(h), np.argsort(hn)
+        h, hn = h[order], hn[order_n]
+        # the opposites in hash order: the search walks the sorted hashes once
+        at = np.minimum(np.searchsorted(h, hn), m - 1)
+        if not np.array_equal(h[at], hn):
+            return False  # some opposite's hash is absent: so is the opposite
+        for r in row_blocks(m):
+            neg = _neg_key(self._row_key(order_n[r]))
+            same = _same_bytes(self._row_key(order[at[r]]), neg)
+            for i in np.nonzero(~same)[0]:  # a hash collision: every row of that hash
+                lo = int(np.searchsorted(h, hn[r.start + i], side="left"))
+                hi = int(np.searchsorted(h, hn[r.start + i], side="right"))
+                if not np.any(_same_bytes(self._row_key(order[lo:hi]), neg[i : i + 1])):
+                    return False
         return True
+
+    def _row_key(self, index) -> np.ndarray:
+        """Unit normals of the rows at ``index`` rounded to 9 decimals, ``-0.0`` made ``0.0``."""
+        A = self.A[index]
+        key = A / np.linalg.norm(A, axis=1, keepdims=True)
+        np.round(key, 9, out=key)
+        key += 0.0
+        return key
 
     @property
     def bounded(self) -> bool:
@@ -503,10 +576,35 @@ class PosePolytope:
         return self._lp.maximize(c).x
 
 
-def _row_bytes(K: np.ndarray) -> np.ndarray:
-    """(m,) the rows of ``K`` (m, n) as opaque byte strings (``-0.0`` made ``0.0`` first)."""
-    K = np.ascontiguousarray(K + 0.0)
-    return K.view(np.dtype((np.void, K.itemsize * K.shape[1]))).reshape(-1)
+#: odd multipliers of the row hash (splitmix64's constants)
+_HASH_MUL = (0x9E3779B97F4A7C15, 0xBF58476D1CE4E5B9, 0x94D049BB133111EB)
+
+
+def _neg_key(key: np.ndarray) -> np.ndarray:
+    """The opposite rows of a key table, ``-0.0`` made ``0.0`` (as :meth:`_row_key`)."""
+    neg = -key
+    neg += 0.0
+    return neg
+
+
+def _same_bytes(K: np.ndarray, L: np.ndarray) -> np.ndarray:
+    """(m,) whether the rows of ``K`` and ``L`` (or of one row ``L``) are equal byte for byte."""
+    K_bits = np.ascontiguousarray(K).view(np.uint64)
+    return np.all(K_bits == np.ascontiguousarray(L).view(np.uint64), axis=1)
+
+
+def _row_hash(K: np.ndarray) -> np.ndarray:
+    """(m,) a 64-bit hash of each row's bytes (equal rows, equal hashes; a filter only)."""
+    U = np.ascontiguousarray(K).view(np.uint64)
+    h = np.zeros(U.shape[0], dtype=np.uint64)
+    m1, m2, m3 = (np.uint64(c) for c in _HASH_MUL)
+    for j in range(U.shape[1]):
+        h ^= U[:, j] + m1 + (h << np.uint64(6)) + (h >> np.uint64(2))
+        h *= m2
+        h ^= h >> np.uint64(31)
+    h *= m3
+    h ^= h >> np.uint64(29)
+    return h
 
 
 def _qhull_vertices(A: np.ndarray, b: np.ndarray, interior: np.ndarray) -> np.ndarray | None:
