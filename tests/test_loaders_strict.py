@@ -842,3 +842,28 @@ def test_fuzz_read_document_refuses_only_with_invalid_input(tmp_path_factory, te
         read_document(f)
     except InvalidInputError as exc:
         assert str(exc).startswith(str(f))
+
+
+_JSON_VALUES = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(), st.floats(allow_nan=False), st.text()),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(), inner, max_size=4),
+    max_leaves=40,
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(_JSON_VALUES)
+def test_the_quick_shape_test_agrees_with_the_walk(doc):
+    """The quick shape test (scalars counted in bulk) passes exactly what the walk passes."""
+    import safeplan.io.files as files
+
+    small = replace(files.TOL, max_nesting=4, max_document_nodes=25)
+    saved_tol, saved_quick = files.TOL, files._shape_within_limits
+    try:
+        files.TOL = small
+        quick = files._shape_within_limits(doc)
+        files._shape_within_limits = lambda doc: False  # the walk, always
+        walk = files._shape_problem(doc)
+    finally:
+        files.TOL, files._shape_within_limits = saved_tol, saved_quick
+    assert quick == (walk is None)

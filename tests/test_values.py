@@ -380,3 +380,44 @@ def test_read_mapping_is_the_one_message_for_a_missing_mapping():
         read_mapping([1, 2], "task", "a task file")
     with pytest.raises(InvalidInputError, match=r"must be a mapping with 'world', got"):
         read_mapping(3, None, "a MoveIt scene", "with 'world'")
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.floats(allow_nan=True, allow_infinity=True),
+            st.integers(-(10**400), 10**400),
+            st.booleans(),
+            st.text(max_size=2),
+        ),
+        min_size=1,
+        max_size=5,
+    ),
+    st.sampled_from([NUMBER, COORDINATE, SIZE, ANGLE_BOUND, SCALE]),
+)
+def test_short_vectors_pass_and_fail_as_long_ones(items, quantity):
+    """Vectors up to 16 numbers are checked number by number: the same answers and messages.
+
+    Each short list is also read padded with copies of a valid number to 40 entries
+    (numpy's path); the message names the same item and the result has the same start.
+    """
+    pad = [quantity.low if math.isfinite(quantity.low) and not quantity.low_open else 1.0]
+    if not quantity.accepts(pad[0]):
+        pad = [min(max(1.0, quantity.low * 2), quantity.high)]
+    long = items + pad * (40 - len(items))
+
+    def outcome(value):
+        try:
+            return read_vector(value, None, 'field "v"', quantity)
+        except InvalidInputError as exc:
+            # the lists' reprs differ: compare the reason and the item named
+            text = str(exc)
+            item = text.split(": item ", 1)[1] if ": item " in text else ""
+            return text.split(", got ", 1)[0], item
+
+    short, padded = outcome(items), outcome(long)
+    if isinstance(short, np.ndarray):
+        assert isinstance(padded, np.ndarray) and np.array_equal(padded[: len(items)], short)
+    else:
+        assert short == padded

@@ -253,6 +253,8 @@ class RowGenerationLP:
     BATCH = 64
     #: rows scanned for the starting working set
     SEED_SAMPLE = 20_000
+    #: rows per block of the row norms
+    NORM_BLOCK = 16384
 
     def __init__(self, A, b, lower=None, upper=None, options=None, box=None) -> None:
         self.A = np.asarray(A, dtype=float)
@@ -265,7 +267,11 @@ class RowGenerationLP:
         self._upper = np.full(n, inf) if upper is None else np.asarray(upper, float)
         scale = 1.0 + (float(np.max(np.abs(self.b))) if m else 0.0)
         self._box = 1e6 * scale if box is None else float(box)
-        self._norms = np.linalg.norm(self.A, axis=1)
+        self._norms = np.empty(m)
+        for i in range(0, m, self.NORM_BLOCK):  # no (m, n) temporary of squares
+            self._norms[i : i + self.NORM_BLOCK] = np.linalg.norm(
+                self.A[i : i + self.NORM_BLOCK], axis=1
+            )
         self._in_set = np.zeros(m, dtype=bool)
         self._in_set[self._seed_rows()] = True
         self._lp: ReusableLP | None = None

@@ -26,7 +26,7 @@ import os
 import re
 import stat
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from pathlib import Path
 from typing import IO
 
@@ -104,7 +104,10 @@ class _DuplicateKeyError(Exception):
 
 
 def _unique_pairs(pairs: list[tuple[str, object]]) -> dict:
-    out: dict = {}
+    out = dict(pairs)
+    if len(out) == len(pairs):
+        return out
+    out = {}  # some key repeats: name the first one that does
     for key, value in pairs:
         if key in out:
             raise _DuplicateKeyError(key)
@@ -186,6 +189,8 @@ def _shape_problem(doc: object) -> str | None:
 
     Counted as YAML counts them: every value is a level, a mapping entry is two values.
     """
+    if _shape_within_limits(doc):
+        return None  # the walk below would find nothing
     stack = [(doc, 1)]
     count = 0
     while stack:
@@ -201,6 +206,39 @@ def _shape_problem(doc: object) -> str | None:
         elif isinstance(value, list):
             stack.extend((v, depth + 1) for v in value)
     return None
+
+
+def _shape_within_limits(doc: object) -> bool:
+    """Whether ``doc`` has at most ``TOL.max_document_nodes`` values and ``TOL.max_nesting`` levels.
+
+    The values :func:`_shape_problem` counts, with only the lists and mappings visited
+    one by one (their scalar items are counted in bulk): True means that walk finds no
+    problem; False leaves the message to it.
+    """
+    stack = [(doc, 1)]
+    count = 0
+    deepest = 0
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        deepest = max(deepest, depth)
+        items: Collection
+        if isinstance(value, dict):
+            count += len(value)  # the keys
+            items = value.values()
+        elif isinstance(value, list):
+            items = value
+        else:
+            continue
+        nested = [v for v in items if isinstance(v, (dict, list))]
+        leaves = len(items) - len(nested)
+        if leaves:
+            count += leaves
+            deepest = max(deepest, depth + 1)
+        stack.extend((v, depth + 1) for v in nested)
+        if count > TOL.max_document_nodes or deepest > TOL.max_nesting:
+            return False
+    return count <= TOL.max_document_nodes and deepest <= TOL.max_nesting
 
 
 # ---------------------------------------------------------------------- YAML

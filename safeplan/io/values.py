@@ -61,6 +61,8 @@ __all__ = [
 ]
 
 _MAX_ITEMS_SHOWN = 6
+#: vectors up to this length are checked number by number (faster than numpy there)
+_SHORT_VECTOR = 16
 _MAX_TEXT_SHOWN = 40
 
 
@@ -318,6 +320,20 @@ def read_vector(
                 where=where,
             )
         floats.append(x)
+    if len(floats) <= _SHORT_VECTOR:
+        # a point or a bound: the same tests number by number, without numpy's overhead
+        if not all(map(math.isfinite, floats)):
+            raise InvalidInputError(
+                f"values must be finite (no NaN or inf), got {short_repr(value)}", where=where
+            )
+        for i, x in enumerate(floats):
+            if not quantity.accepts(x):
+                raise InvalidInputError(
+                    f"expected {quantity.plural} {quantity.range_text}, got {short_repr(value)}: "
+                    f"item {i} is {x:g}",
+                    where=where,
+                )
+        return np.array(floats, dtype=float)
     arr = np.array(floats, dtype=float)
     if not np.all(np.isfinite(arr)):
         raise InvalidInputError(
@@ -362,7 +378,11 @@ def unit_vector(arr: np.ndarray, where: str) -> np.ndarray:
         InvalidInputError: a (numerically) zero vector.
     """
     arr = np.asarray(arr, dtype=float)
-    big = float(np.max(np.abs(arr))) if arr.size else 0.0
+    items = arr.tolist() if arr.ndim == 1 and arr.size <= _SHORT_VECTOR else None
+    if items and all(map(math.isfinite, items)):
+        big = max(map(abs, items))  # np.max(np.abs(arr)), exactly (no NaN here)
+    else:
+        big = float(np.max(np.abs(arr))) if arr.size else 0.0
     if not big > TOL.zero:
         raise InvalidInputError("must be a non-zero vector", where=where)
     arr = arr / big

@@ -67,6 +67,8 @@ class RowStack:
             :attr:`y_xi`).
         batch: (m,) index of the row's batch; ``member`` (m,) its feature within the
             batch; ``var`` (m,) its design row; ``side`` (m,) +1 upper, -1 lower wall.
+        slot: (m,) the row's (batch, member, design row), numbered batch by batch:
+            the two walls of a sense combination share it (:class:`Surrogates`).
     """
 
     A: np.ndarray
@@ -80,6 +82,7 @@ class RowStack:
     member: np.ndarray
     var: np.ndarray
     side: np.ndarray
+    slot: np.ndarray
 
     @property
     def y_xi(self) -> np.ndarray:
@@ -88,12 +91,31 @@ class RowStack:
 
 
 def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowStack:
-    """Stack the first-order walls of every batch (upper walls of a feature, then lower)."""
-    parts: dict[str, list] = {k: [] for k in ("A", "b", "reach", "eps", "y", "bi", "i", "j", "s")}
-    tables = []
+    """Stack the first-order walls of every batch (upper walls of a feature, then lower).
+
+    The rows are put in feature order (stable) as they are made: each batch's arrays
+    go straight to their places in the stacked tables, never concatenated first.
+    """
+    # the order first, from the feature indices alone: batch b has 2 m_b rows a feature
+    widths = [len(batch.rows.names) for batch in batches]
+    feature = np.concatenate(
+        [np.repeat(batch.indices, 2 * m) for batch, m in zip(batches, widths, strict=True)]
+        or [np.zeros(0, dtype=np.int64)]
+    )
+    order = np.argsort(feature, kind="stable")  # rows in feature order
+    feature = feature[order]
+    dest = np.empty(order.shape[0], dtype=np.int64)  # where each batch row goes
+    dest[order] = np.arange(order.shape[0])
+    del order
+    total, n = feature.shape[0], chart.dim
+    A = np.empty((total, n))
+    out = {k: np.empty(total) for k in ("b", "reach", "eps")}
+    out.update({k: np.empty(total, dtype=np.int32) for k in ("y", "bi", "i", "j", "slot")})
+    side = np.empty(total, dtype=np.int8)
+    variable = np.empty(total, dtype=object)
     x_nom = chart.x_nominal
     y_feature = []
-    offset = 0
+    at = offset = slots = 0
     for bi, (batch, (R_y, t_y)) in enumerate(zip(batches, projected, strict=True)):
         N, reach_unit, x_y = batch_rows(batch, chart, R_y, t_y)
         design = batch.rows
@@ -103,76 +125,89 @@ def stack_rows(batches: Sequence[FeatureBatch], projected, chart: Chart) -> RowS
             grad = np.einsum("rm,kmn->krn", design.W, N / reach_unit[..., None])
             norm = np.linalg.norm(grad, axis=-1)
             N, reach_unit = grad / norm[..., None], 1.0 / norm
-        k, m, n = N.shape
+        k, m, _ = N.shape
+        to = dest[at : at + 2 * m * k]
+        at += 2 * m * k
         centre = np.einsum("kmn,kn->km", N, x_y)
         reach = reach_unit * eps
-        parts["A"].append(np.concatenate([N, -N], axis=1).reshape(-1, n))
-        parts["b"].append(np.concatenate([centre + reach, reach - centre], axis=1).reshape(-1))
-        parts["reach"].append(np.tile(reach_unit, (1, 2)).reshape(-1))
-        parts["eps"].append(np.tile(eps, (1, 2)).reshape(-1))
+        A[to] = np.concatenate([N, -N], axis=1).reshape(-1, n)
+        out["b"][to] = np.concatenate([centre + reach, reach - centre], axis=1).reshape(-1)
+        out["reach"][to] = np.tile(reach_unit, (1, 2)).reshape(-1)
+        out["eps"][to] = np.tile(eps, (1, 2)).reshape(-1)
         # one deviation per feature (the rows index it): an (m, n) copy would weigh as A
         y_feature.append(x_y - x_nom)
-        parts["y"].append(np.repeat(np.arange(offset, offset + k, dtype=np.int32), 2 * m))
+        out["y"][to] = np.repeat(np.arange(offset, offset + k, dtype=np.int32), 2 * m)
         offset += k
-        parts["bi"].append(np.full(2 * m * k, bi, dtype=np.int32))
-        parts["i"].append(np.repeat(np.arange(k, dtype=np.int32), 2 * m))
-        parts["j"].append(np.tile(np.concatenate([np.arange(m, dtype=np.int32)] * 2), k))
-        parts["s"].append(np.tile(np.repeat(np.array([1, -1], dtype=np.int8), m), k))
+        out["bi"][to] = bi
+        member = np.repeat(np.arange(k, dtype=np.int32), 2 * m)
+        var = np.tile(np.concatenate([np.arange(m, dtype=np.int32)] * 2), k)
+        out["i"][to], out["j"][to] = member, var
+        out["slot"][to] = slots + member * np.int32(m) + var
+        slots += k * m
+        side[to] = np.tile(np.repeat(np.array([1, -1], dtype=np.int8), m), k)
         # the names as one shared str object per variable (8 bytes a row, not a
         # fixed-width unicode cell of the longest name)
-        names = np.empty(len(design.names), dtype=object)
+        names = np.empty(m, dtype=object)
         names[:] = list(design.names)
-        tables.append(
-            RowTable(np.repeat(batch.indices, 2 * m), np.tile(names, 2 * k), parts["s"][-1])
-        )
-    rows = RowTable.concatenate(tables)
-    del tables
-    order = np.argsort(rows.feature, kind="stable")  # rows in feature order
-    rows = rows.take(order)
-
-    def cat(key: str) -> np.ndarray:
-        out = np.concatenate(parts.pop(key))[order]
-        return frozen(out)
-
-    A = np.vstack(parts.pop("A"))[order]
-    side = cat("s")
+        variable[to] = np.tile(names, 2 * k)
+    del dest
+    side = frozen(side)
     return RowStack(
         frozen(A),
-        cat("b"),
-        RowTable(rows.feature, rows.variable, side),
-        cat("reach"),
-        cat("eps"),
-        frozen(np.vstack(y_feature) if y_feature else np.zeros((0, chart.dim))),
-        cat("y"),
-        cat("bi"),
-        cat("i"),
-        cat("j"),
+        frozen(out["b"]),
+        RowTable(feature, variable, side),
+        frozen(out["reach"]),
+        frozen(out["eps"]),
+        frozen(np.vstack(y_feature) if y_feature else np.zeros((0, n))),
+        frozen(out["y"]),
+        frozen(out["bi"]),
+        frozen(out["i"]),
+        frozen(out["j"]),
         side,
+        frozen(out["slot"]),
     )
 
 
 # ---------------------------------------------------------------------- widening
+@dataclass(frozen=True, eq=False)
+class Surrogates:
+    """Per sense combination (a :attr:`RowStack.slot`): its surrogate's Taylor model and range.
+
+    Attributes:
+        c: (S,) value, ``g`` (S, n) gradient at the nominal and ``M`` (S,) rigorous
+            remainder bound of the combination's surrogate over the box.
+        lo, hi: (S,) the range every exactly consistent pose keeps it in.
+
+    Both walls of a combination read the same slot (``stack.slot``), so these tables
+    hold half as many entries as there are rows.
+    """
+
+    c: np.ndarray
+    g: np.ndarray
+    M: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def rows(self, slot: np.ndarray) -> tuple[np.ndarray, ...]:
+        """``(c, g, M, lo, hi)`` of the rows whose slots are ``slot``."""
+        return self.c[slot], self.g[slot], self.M[slot], self.lo[slot], self.hi[slot]
+
+
 def surrogates(
     stack: RowStack, batches: Sequence[FeatureBatch], chart: Chart, box: Box
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Per row: the Taylor model ``(c, g, M)`` of its sense combination's surrogate, ``lo``, ``hi``.
+) -> Surrogates:
+    """Per sense combination: the Taylor model ``(c, g, M)`` of its surrogate, ``lo``, ``hi``.
 
     A norm-bounded row combines its group's surrogates by its direction ``w`` (unit):
     ``c = w . c_j``, ``g = w . g_j``, ``M = |w| . M_j``, within the group's radius.
     """
     nom = chart.nominal
-    m_rows, n = stack.A.shape
-    c = np.empty(m_rows)
-    g = np.empty((m_rows, n))
-    M = np.empty(m_rows)
-    lo = np.empty(m_rows)
-    hi = np.empty(m_rows)
-    for bi, batch in enumerate(batches):
+    parts: dict[str, list] = {k: [] for k in ("c", "g", "M", "lo", "hi")}
+    n = stack.A.shape[1]
+    for batch in batches:
         models, lo_b, hi_b = batch.model.enclosure(
             batch.data, batch.eps, nom.rotation, nom.position, box
         )
-        sel = np.nonzero(stack.batch == bi)[0]
-        i, r = stack.member[sel], stack.var[sel]
         design = batch.rows
         W = design.W
         cb = np.stack([s.c for s in models], 1) @ W.T
@@ -181,33 +216,47 @@ def surrogates(
         j = design.var
         hi_r = hi_b[:, j]
         lo_r = np.where(design.ball[None, :], -hi_r, lo_b[:, j])
-        c[sel], g[sel], M[sel] = cb[i, r], gb[i, r], Mb[i, r]
-        lo[sel], hi[sel] = lo_r[i, r], hi_r[i, r]
-    return c, g, M, lo, hi
+        # slot (member i, design row r) of this batch is entry i * R + r: row-major (k, R)
+        parts["c"].append(cb.reshape(-1))
+        parts["g"].append(gb.reshape(-1, n))
+        parts["M"].append(Mb.reshape(-1))
+        parts["lo"].append(lo_r.reshape(-1))
+        parts["hi"].append(hi_r.reshape(-1))
+    return Surrogates(
+        np.concatenate(parts["c"]),
+        np.vstack(parts["g"]),
+        np.concatenate(parts["M"]),
+        np.concatenate(parts["lo"]),
+        np.concatenate(parts["hi"]),
+    )
 
 
 def row_intervals(
-    stack: RowStack, batches: Sequence[FeatureBatch], chart: Chart, box: Box, sur=None
+    stack: RowStack,
+    batches: Sequence[FeatureBatch],
+    chart: Chart,
+    box: Box,
+    sur: Surrogates | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Guaranteed range ``[L, U]`` of ``a . (x - y)`` (sense units) per row over ``box``.
 
     Every exactly consistent pose in ``box`` has ``L <= a . (x - y) <= U`` for each
     row's sense-unit gradient ``a`` (row j of ``J^-1`` at the feature's ``y``).
     """
-    c, g, M, lo, hi = sur if sur is not None else surrogates(stack, batches, chart, box)
+    sur = sur if sur is not None else surrogates(stack, batches, chart, box)
     m = stack.A.shape[0]
     L_out, U_out = np.empty(m), np.empty(m)
     for r in row_blocks(m):  # row by row: blocks bound the (m, n) temporaries
+        c, g_r, M, lo, hi = sur.rows(stack.slot[r])
         a = stack.A[r] / stack.reach_unit[r, None]  # sense-unit gradient, signed by the wall
         a = a * stack.side[r, None]
-        g_r = g[r]
         gg = np.sum(g_r * g_r, axis=1)
         lam = np.where(gg > 0.0, np.sum(a * g_r, axis=1) / np.where(gg > 0.0, gg, 1.0), 0.0)
         mismatch = box.sup_linear(a - lam[:, None] * g_r)
-        C = -np.sum(a * stack.y_feature[stack.y_index[r]], axis=1) - lam * c[r]
-        spread = np.abs(lam) * M[r] + mismatch
-        U = np.maximum(lam * lo[r], lam * hi[r]) + C + spread
-        L = np.minimum(lam * lo[r], lam * hi[r]) + C - spread
+        C = -np.sum(a * stack.y_feature[stack.y_index[r]], axis=1) - lam * c
+        spread = np.abs(lam) * M + mismatch
+        U = np.maximum(lam * lo, lam * hi) + C + spread
+        L = np.minimum(lam * lo, lam * hi) + C - spread
         # floating-point rounding of the few operations above
         pad = TOL.enclosure_round * (np.abs(U) + np.abs(L) + stack.eps[r])
         L_out[r], U_out[r] = L - pad, U + pad
@@ -215,7 +264,7 @@ def row_intervals(
 
 
 def nominal_rows(
-    stack: RowStack, sur, x_nom: np.ndarray, F: np.ndarray
+    stack: RowStack, sur: Surrogates, x_nom: np.ndarray, F: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Walls of the surrogates linearised at the nominal: ``lo - M <= c + g . xi <= hi + M``.
 
@@ -223,19 +272,22 @@ def nominal_rows(
     below), projected orthogonal to the free directions like the first-order rows.
     Returns the rows, their right-hand sides and the first-order rows they belong to.
     """
-    c, g, M, lo, hi = sur
-    m = g.shape[0]
-    rhs = np.where(stack.side > 0, hi + M - c, c + M - lo)
-    rhs = rhs + TOL.enclosure_round * (np.abs(rhs) + np.abs(c) + stack.eps)
+    m, n = stack.A.shape
+    g = sur.g
+    rhs = np.empty(m)
     norm = np.empty(m)
     for r in row_blocks(m):
-        norm[r] = np.linalg.norm(g[r] * stack.side[r, None], axis=1)
+        c, g_r, M, lo, hi = sur.rows(stack.slot[r])
+        side = stack.side[r]
+        rhs_r = np.where(side > 0, hi + M - c, c + M - lo)
+        rhs[r] = rhs_r + TOL.enclosure_round * (np.abs(rhs_r) + np.abs(c) + stack.eps[r])
+        norm[r] = np.linalg.norm(g_r * side[:, None], axis=1)
     keep = norm > TOL.zero
     kept = np.nonzero(keep)[0]
-    G = np.empty((kept.shape[0], g.shape[1]))
+    G = np.empty((kept.shape[0], n))
     for r in row_blocks(kept.shape[0]):  # in blocks of kept rows: no (m, n) temporaries
         k = kept[r]
-        G[r] = (g[k] * stack.side[k, None]) / norm[k, None]
+        G[r] = (g[stack.slot[k]] * stack.side[k, None]) / norm[k, None]
         if F.shape[0]:
             G[r] = G[r] - (G[r] @ F.T) @ F
     rhs = rhs[keep] / norm[keep]
@@ -244,7 +296,7 @@ def nominal_rows(
         b = np.empty(kept.shape[0])
         for r in row_blocks(kept.shape[0]):
             k = kept[r]
-            G0 = (g[k] * stack.side[k, None]) / norm[k, None]
+            G0 = (g[stack.slot[k]] * stack.side[k, None]) / norm[k, None]
             b[r] = rhs[r] + G0 @ x_nom
             b[r] = b[r] - (G0 @ F.T) @ (F @ x_nom)
     else:
@@ -253,7 +305,11 @@ def nominal_rows(
 
 
 def widening(
-    stack: RowStack, batches: Sequence[FeatureBatch], chart: Chart, box: Box, sur=None
+    stack: RowStack,
+    batches: Sequence[FeatureBatch],
+    chart: Chart,
+    box: Box,
+    sur: Surrogates | None = None,
 ) -> np.ndarray:
     """(m,) amounts added to each first-order ``b`` (row units, >= 0) over ``box``."""
     L, U = row_intervals(stack, batches, chart, box, sur)
@@ -1228,17 +1284,24 @@ def guaranteed_polytope(
             raise _not_closing(stack, batches, chart, last.T if last is not None else T, F)
     assert best is not None
     assert best.G is not None and best.b_nom is not None and best.kept is not None  # set by _search
-    del last, bases
+    G, b_nom, kept, W, T = best.G, best.b_nom, best.kept, best.W, best.T
+    del last, bases, best
+    # [A; G] filled in place, and G let go before the row table is made: the peak of
+    # this step is one table A of the result over its inputs
+    m1 = A.shape[0]
+    AG = np.empty((m1 + G.shape[0], A.shape[1]))
+    AG[:m1], AG[m1:] = A, G
+    del G
     return PosePolytope(
-        frozen(np.vstack([A, best.G])),
-        frozen(np.concatenate([b0 + best.W, best.b_nom])),
+        frozen(AG),
+        frozen(np.concatenate([b0 + W, b_nom])),
         first_order.x_nominal,
         chart.name,
-        RowTable.concatenate([stack.rows, stack.rows.take(best.kept)]),
+        RowTable.concatenate([stack.rows, stack.rows.take(kept)]),
         chart.axis_names,
         guarantee="rigorous",
-        trust_region=best.T.copy(),
-        widening=best.W.copy(),
+        trust_region=T.copy(),
+        widening=W.copy(),
     )
 
 

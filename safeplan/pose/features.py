@@ -86,7 +86,9 @@ def _bound(value, count: int, where: str, name: str) -> np.ndarray:
             where=where_f,
         )
     quantity = ANGLE_BOUND if name == "tilt" else LENGTH_BOUND
-    arr = read_vector(value, count, where_f, quantity, scalar=True)
+    if not all(map(quantity.accepts, arr.tolist())):
+        # out of range: read again with the range, whose message names the item
+        arr = read_vector(value, count, where_f, quantity, scalar=True)
     if name == "tilt" and np.any(arr > TOL.tilt_bound_warn_rad):
         warnings.warn(
             f"{where_f}: a tilt bound of {float(np.max(arr)):.3g} rad "

@@ -45,6 +45,14 @@ def row_blocks(m: int, block: int | None = None) -> list[slice]:
     return [slice(a, e) for a, e in pairwise(cuts)]
 
 
+def row_norms(A: np.ndarray) -> np.ndarray:
+    """(m,) ``np.linalg.norm(A, axis=1)`` in row blocks: the same numbers, no (m, n) temporary."""
+    out = np.empty(A.shape[0])
+    for r in row_blocks(A.shape[0]):
+        out[r] = np.linalg.norm(A[r], axis=1)
+    return out
+
+
 def _immutable(a) -> np.ndarray:
     """``a`` as a float array nobody can write: itself when it already is one, else a copy.
 
@@ -349,7 +357,7 @@ class PosePolytope:
         """
         from safeplan.adapters.highs_ import new_lp
 
-        norms = np.linalg.norm(self.A, axis=1)
+        norms = row_norms(self.A)
         scale = max(float(np.max(np.abs(self.b))) if self.m else 1.0, TOL.tiny)
         A = np.hstack([self.A, norms[:, None]])
         # the radius is capped: one-sided (unbounded) polytopes keep a finite optimum
