@@ -456,7 +456,15 @@ class _UnitRows:
     (:meth:`table`), so the (m, n) table exists only when the caller needs it whole.
     """
 
-    def __init__(self, head_A, head_b, A_parts, b_parts, T, x_nom) -> None:
+    def __init__(
+        self,
+        head_A: np.ndarray,
+        head_b: np.ndarray,
+        A_parts: Sequence[np.ndarray],
+        b_parts: Sequence[np.ndarray],
+        T: np.ndarray,
+        x_nom: np.ndarray,
+    ) -> None:
         self.head_A, self.head_b = head_A, head_b
         self.parts = list(zip(A_parts, b_parts, strict=True))
         self.T, self.x_nom = T, x_nom
