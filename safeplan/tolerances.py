@@ -32,6 +32,9 @@ class Tolerances:
             lower bound is at most this is in contact (a state check): FCL's own test
             counts touching as contact; this adds a nanometre, the certifier's default
             distance slack.
+        kernel_gjk_gap: the kernels' GJK stops once its upper and lower distance bounds
+            are within this fraction of the upper one (the lower bound holds at any stop;
+            this only sets how tight it is).
         lp_full_rows: above this many rows, the polytope's LPs are solved by row
             generation on a working set of rows (``adapters.highs_.RowGenerationLP``:
             the same optimum, HiGHS holding a few thousand rows instead of millions).
@@ -199,6 +202,7 @@ class Tolerances:
     max_vertex_rows: int = 20000
     lp_full_rows: int = 5000
     kernel_contact_m: float = 1e-9
+    kernel_gjk_gap: float = 1e-10
     row_block: int = 16384
     rotation: float = 1e-6
     enclosure_round: float = 1e-12

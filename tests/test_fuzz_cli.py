@@ -5,7 +5,8 @@
 documents and on random argument lists built from each command's own options.
 Every run must end with a documented exit code other than 70 (an internal error is
 a bug), print no traceback and at most one ``error:`` line (argparse's usage
-message is a few lines), write strict JSON where JSON was asked for, and finish in
+message is a few lines; progress lines, :data:`PROGRESS`, are allowed), write
+strict JSON where JSON was asked for, and finish in
 bounded time: a watchdog stops a run that takes longer than :data:`WATCHDOG_S`
 (and, should a native call never return, ends the test process with every thread's
 traceback instead of hanging CI). A few runs go through the real ``safeplan``
@@ -118,12 +119,21 @@ def _note(what: str) -> None:
         event(what)
 
 
+#: stderr lines that say what a long step is doing: a mesh's convex decomposition (not
+#: yet in the cache) and the planning kernels' one-off compilation
+PROGRESS = ("decomposing ", "safeplan: compiling the planning kernels")
+
+
 def assert_clean_exit(argv: list[str], code: int, out: str, err: str) -> None:
     """The documented contract for a run on bad input (module docstring)."""
     shown = f"safeplan {' '.join(argv)!r} -> {code}\nstderr: {err[-2000:]}"
     assert code in ALLOWED, shown
     assert "Traceback" not in err, shown
-    lines = [line for line in err.splitlines() if not line.startswith("warning:")]
+    lines = [
+        line
+        for line in err.splitlines()
+        if not line.startswith("warning:") and not line.startswith(PROGRESS)
+    ]
     if err.startswith("usage:"):  # argparse: usage lines, then one "PROG: error:" line
         assert code == EXIT_INVALID and len(lines) <= 20, shown
         assert lines[-1].startswith("safeplan"), shown

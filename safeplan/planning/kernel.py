@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from safeplan.adapters.numba_ import jit
+from safeplan.tolerances import TOL
 
 __all__ = [
     "FLOAT_LAYOUT",
@@ -65,8 +66,8 @@ __all__ = [
 #: GJK iterations at most (polytopes converge in far fewer; the bound holds at any stop).
 _GJK_ITERATIONS = 64
 #: GJK stops once the gap between its upper and lower bound is below this fraction of
-#: the upper bound (a relative 1e-10 of a distance: well below any slack in use).
-_GJK_REL_GAP = 1e-10
+#: the upper bound (``TOL.kernel_gjk_gap``).
+_GJK_REL_GAP = TOL.kernel_gjk_gap
 
 
 # ---------------------------------------------------------------------- kinematics
