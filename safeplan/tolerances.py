@@ -202,7 +202,7 @@ class Tolerances:
     max_vertex_rows: int = 20000
     lp_full_rows: int = 5000
     kernel_contact_m: float = 1e-9
-    kernel_gjk_gap: float = 1e-10
+    kernel_gjk_gap: float = 1e-6
     row_block: int = 16384
     rotation: float = 1e-6
     enclosure_round: float = 1e-12

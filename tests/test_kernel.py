@@ -79,13 +79,14 @@ def test_gjk_bound_is_below_the_exact_distance_and_tight(seed):
 
     A, B = A[ConvexHull(A).vertices], B[ConvexHull(B).vertices]
     exact = _hull_distance(A, B)
-    eye = np.eye(4)
+    eye = np.eye(4)[None]
     for climb in (False, True):
         ga, gb = _graph(A), _graph(B)
-        v = A.mean(axis=0) - B.mean(axis=0)
+        state = np.zeros((1, 5))
+        state[0, :3] = A.mean(axis=0) - B.mean(axis=0)
         lb = kernel.gjk_lower_bound(
-            A, 0, len(A), ga[0], ga[1], climb and bool(ga[2][0]), eye,
-            B, 0, len(B), gb[0], gb[1], climb and bool(gb[2][0]), eye, v, np.zeros(2),
+            A, 0, len(A), ga[0], ga[1], climb and bool(ga[2][0]), eye, 0,
+            B, 0, len(B), gb[0], gb[1], climb and bool(gb[2][0]), eye, 0, state, 0, np.inf,
         )  # fmt: skip
         if exact > 1e-6:
             assert lb <= exact + 1e-9, (lb, exact)
@@ -103,14 +104,13 @@ def test_walking_the_hull_gives_the_scanned_support():
     P = fibonacci_sphere(400) * np.array([0.1, 0.05, 0.2])
     aoff, adj, climb = _graph(P)
     assert climb[0]
-    T = np.eye(4)
-    w1, w2 = np.empty(3), np.empty(3)
+    T = np.eye(4)[None]
     for _ in range(300):
         u = rng.normal(size=3)
         start = int(rng.integers(len(P)))
-        kernel._support(P, 0, len(P), T, u[0], u[1], u[2], w1, aoff, adj, True, start)
-        kernel._support(P, 0, len(P), T, u[0], u[1], u[2], w2, aoff, adj, False, 0)
-        assert w1 @ u == pytest.approx(w2 @ u, abs=1e-15)
+        w1 = kernel._support(P, 0, len(P), T, 0, u[0], u[1], u[2], aoff, adj, True, start)[1:]
+        w2 = kernel._support(P, 0, len(P), T, 0, u[0], u[1], u[2], aoff, adj, False, 0)[1:]
+        assert np.dot(w1, u) == pytest.approx(np.dot(w2, u), abs=1e-15)
 
 
 def test_kinematics_and_bounds_equal_the_numpy_path(demo_checker):

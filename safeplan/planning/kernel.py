@@ -147,21 +147,51 @@ def node_bounds(J, body_joint, centre, pair_a, pair_b, rho, obb_o, obb_R, obb_h,
         out[p] = math.sqrt(s) - rho[p] - slack
 
 
+@jit
+def _node_eval_pairs(q, m, kin, slack, pairs, J, bound):
+    """FK at ``q`` into ``J``, broadphase bounds (minus ``slack``) of ``pairs`` only.
+
+    The other entries of ``bound`` are left as they are: a bisection midpoint is only
+    ever asked about the pairs still open on its interval.
+    """
+    forward_kinematics(q, kin[0], kin[1], kin[2], kin[3], kin[4], J)
+    body_joint, pair_a, pair_b, rho, obb_o, obb_R, obb_h = m[0], m[2], m[3], m[4], m[5], m[6], m[7]
+    nm = body_joint.shape[0]
+    C = np.empty((nm, 3))
+    _centres(J, body_joint, m[1], C)
+    for i in range(pairs.shape[0]):
+        p = pairs[i]
+        a, b = pair_a[p], pair_b[p]
+        if b < nm:
+            dx, dy, dz = C[a, 0] - C[b, 0], C[a, 1] - C[b, 1], C[a, 2] - C[b, 2]
+            bound[p] = math.sqrt(dx * dx + dy * dy + dz * dz) - rho[p] - slack
+            continue
+        k = b - nm
+        dx, dy, dz = C[a, 0] - obb_o[k, 0], C[a, 1] - obb_o[k, 1], C[a, 2] - obb_o[k, 2]
+        s = 0.0
+        for r in range(3):
+            e = abs(dx * obb_R[k, 0, r] + dy * obb_R[k, 1, r] + dz * obb_R[k, 2, r]) - obb_h[k, r]
+            if e > 0.0:
+                s += e * e
+        bound[p] = math.sqrt(s) - rho[p] - slack
+
+
 # ---------------------------------------------------------------------- distances
 @jit(inline=True)
-def _support(V, lo, hi, T, ux, uy, uz, w, aoff, adj, climb, at):
-    """Vertex of ``V[lo:hi]`` (frame ``T``) farthest along world ``u``, into ``w`` (world).
+def _support(V, lo, hi, Ts, t, ux, uy, uz, aoff, adj, climb, at):
+    """Vertex of ``V[lo:hi]`` (frame ``Ts[t]``) farthest along world ``u``.
 
-    Returns its index. With ``climb`` the search walks the hull's edge graph
-    (``adj[aoff[i]:aoff[i + 1]]``: the neighbours of vertex ``i``) from vertex ``at``
-    to a vertex none of whose neighbours is farther along ``u``: on a convex
-    polytope's edge graph (or any graph containing it) that local maximum of a linear
-    function is the global one. Otherwise every vertex is scanned.
+    Returns its index and its world coordinates (scalars: no array is allocated).
+    With ``climb`` the search walks the hull's edge graph (the neighbours of vertex
+    ``i`` are ``adj[aoff[i]:aoff[i + 1]]``) from vertex ``at`` to a vertex none of
+    whose neighbours is farther along ``u``: on a convex polytope's edge graph (or any
+    graph containing it) that local maximum of a linear function is the global one.
+    Otherwise every vertex is scanned.
     """
     # direction in the vertices' frame: R^T u
-    lx = T[0, 0] * ux + T[1, 0] * uy + T[2, 0] * uz
-    ly = T[0, 1] * ux + T[1, 1] * uy + T[2, 1] * uz
-    lz = T[0, 2] * ux + T[1, 2] * uy + T[2, 2] * uz
+    lx = Ts[t, 0, 0] * ux + Ts[t, 1, 0] * uy + Ts[t, 2, 0] * uz
+    ly = Ts[t, 0, 1] * ux + Ts[t, 1, 1] * uy + Ts[t, 2, 1] * uz
+    lz = Ts[t, 0, 2] * ux + Ts[t, 1, 2] * uy + Ts[t, 2, 2] * uz
     if climb:
         arg = at if lo <= at < hi else lo
         best = V[arg, 0] * lx + V[arg, 1] * ly + V[arg, 2] * lz
@@ -179,9 +209,13 @@ def _support(V, lo, hi, T, ux, uy, uz, w, aoff, adj, climb, at):
             d = V[i, 0] * lx + V[i, 1] * ly + V[i, 2] * lz
             if d > best:
                 best, arg = d, i
-    for a in range(3):
-        w[a] = T[a, 0] * V[arg, 0] + T[a, 1] * V[arg, 1] + T[a, 2] * V[arg, 2] + T[a, 3]
-    return arg
+    x, y, z = V[arg, 0], V[arg, 1], V[arg, 2]
+    return (
+        arg,
+        Ts[t, 0, 0] * x + Ts[t, 0, 1] * y + Ts[t, 0, 2] * z + Ts[t, 0, 3],
+        Ts[t, 1, 0] * x + Ts[t, 1, 1] * y + Ts[t, 1, 2] * z + Ts[t, 1, 3],
+        Ts[t, 2, 0] * x + Ts[t, 2, 1] * y + Ts[t, 2, 2] * z + Ts[t, 2, 3],
+    )
 
 
 @jit(inline=True)
@@ -327,34 +361,40 @@ def _keep_triangle(S, i, j, k, mask):
 
 
 @jit
-def gjk_lower_bound(VA, la, ha, aa, ja, ca, TA, VB, lb_, hb, ab, jb, cb, TB, v, st):
-    """Lower bound on the distance between two convex vertex sets, by GJK from direction ``v``.
+def gjk_lower_bound(
+    VA, la, ha, aa, ja, ca, TA, ta, VB, lb_, hb, ab, jb, cb, TB, tb, dirs, p, enough
+):  # fmt: skip
+    """Lower bound on the distance between two convex vertex sets, by GJK.
 
-    The sets are the vertices ``VA[la:ha]`` (frame ``TA``, hull edge graph ``aa``,
-    ``ja``, walked when ``ca``: see :func:`_support`) and ``VB[lb_:hb]`` (``TB``,
-    ``ab``, ``jb``, ``cb``). ``v`` (3,), any nonzero vector from B towards A, is
-    overwritten with the last search direction (a good start for the same pair at a
-    nearby configuration). ``st`` (2,): the vertices the support walks start from
-    (indices, as floats; out of range: the first vertex), overwritten with the last
-    support vertices.
+    The sets are the vertices ``VA[la:ha]`` (frame ``TA[ta]``, hull edge graph ``aa``,
+    ``ja``, walked when ``ca``: see :func:`_support`) and ``VB[lb_:hb]`` (``TB[tb]``,
+    ``ab``, ``jb``, ``cb``). ``dirs[p]`` is the search state: ``dirs[p, :3]``, any
+    nonzero vector from B towards A to start from, is overwritten with the last search
+    direction (a good start for the same pair at a nearby configuration);
+    ``dirs[p, 3:5]``, the vertices the support walks start from (indices, as floats;
+    out of range: the first vertex), with the last support vertices. The search stops
+    early once the bound exceeds ``enough`` (pass ``inf`` for the tightest bound): a
+    caller that only needs to know that the distance is above some value saves the
+    iterations that would tighten it further.
     """
     S = np.empty((4, 3))
-    sa = np.empty(3)
-    sb = np.empty(3)
+    v = dirs[p]
     if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
         v[0] = 1.0
-    ia, ib = int(st[0]), int(st[1])
+    ia, ib = int(v[3]), int(v[4])
     n = 0
     lower = -np.inf
     for _ in range(_GJK_ITERATIONS):
-        ia = _support(VA, la, ha, TA, -v[0], -v[1], -v[2], sa, aa, ja, ca, ia)
-        ib = _support(VB, lb_, hb, TB, v[0], v[1], v[2], sb, ab, jb, cb, ib)
-        w0, w1, w2 = sa[0] - sb[0], sa[1] - sb[1], sa[2] - sb[2]
+        ia, ax, ay, az = _support(VA, la, ha, TA, ta, -v[0], -v[1], -v[2], aa, ja, ca, ia)
+        ib, bx, by, bz = _support(VB, lb_, hb, TB, tb, v[0], v[1], v[2], ab, jb, cb, ib)
+        w0, w1, w2 = ax - bx, ay - by, az - bz
         vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
         vw = v[0] * w0 + v[1] * w1 + v[2] * w2
         bound = vw / math.sqrt(vv)
         if bound > lower:
             lower = bound
+            if lower > enough:
+                break
         if vv - vw <= _GJK_REL_GAP * vv:
             break
         S[n, 0], S[n, 1], S[n, 2] = w0, w1, w2
@@ -365,16 +405,18 @@ def gjk_lower_bound(VA, la, ha, aa, ja, ca, TA, VB, lb_, hb, ab, jb, cb, TB, v, 
             # last direction as the next start
             v[0], v[1], v[2] = k0, k1, k2
             break
-    st[0], st[1] = ia, ib
+    v[3], v[4] = ia, ib
     return lower
 
 
-_I4 = np.eye(4)
+_I4 = np.eye(4).reshape(1, 4, 4)
 
 
 @jit
-def pair_lower_bound(p, J, m, dirs):
+def pair_lower_bound(p, J, m, dirs, enough):
     """:func:`gjk_lower_bound` of pair ``p`` at joint placements ``J``, pads subtracted.
+
+    The search may stop once the bound (pads subtracted) exceeds ``enough``.
 
     ``m`` is the model tuple an entry point unpacks (:func:`_model`); ``dirs`` ((P, 5))
     keeps each pair's GJK search state: its last direction (zeros: start from the
@@ -385,32 +427,32 @@ def pair_lower_bound(p, J, m, dirs):
     vadj_off, vadj, vclimb, oadj_off, oadj, oclimb = m[15], m[16], m[17], m[18], m[19], m[20]
     nm = body_joint.shape[0]
     a, b = pair_a[p], pair_b[p]
-    TA = J[body_joint[a]]
-    v = dirs[p, :3]
-    st = dirs[p, 3:]
-    if v[0] == 0.0 and v[1] == 0.0 and v[2] == 0.0:
+    # no array views here (each costs reference counting): index J and dirs directly
+    ta = body_joint[a]
+    if dirs[p, 0] == 0.0 and dirs[p, 1] == 0.0 and dirs[p, 2] == 0.0:
         for i in range(3):
-            v[i] = TA[i, 0] * centre[a, 0] + TA[i, 1] * centre[a, 1] + TA[i, 2] * centre[a, 2]
-            v[i] += TA[i, 3]
+            c = J[ta, i, 0] * centre[a, 0] + J[ta, i, 1] * centre[a, 1]
+            dirs[p, i] = c + J[ta, i, 2] * centre[a, 2] + J[ta, i, 3]
         if b < nm:
-            TB = J[body_joint[b]]
+            tb = body_joint[b]
             for i in range(3):
-                c = TB[i, 0] * centre[b, 0] + TB[i, 1] * centre[b, 1] + TB[i, 2] * centre[b, 2]
-                v[i] -= c + TB[i, 3]
+                c = J[tb, i, 0] * centre[b, 0] + J[tb, i, 1] * centre[b, 1]
+                dirs[p, i] -= c + J[tb, i, 2] * centre[b, 2] + J[tb, i, 3]
         else:
             for i in range(3):
-                v[i] -= ocentre[b - nm, i]
+                dirs[p, i] -= ocentre[b - nm, i]
     la, ha, ca = voff[a], voff[a + 1], vclimb[a]
     if b < nm:
         d = gjk_lower_bound(
-            verts, la, ha, vadj_off, vadj, ca, TA,
-            verts, voff[b], voff[b + 1], vadj_off, vadj, vclimb[b], J[body_joint[b]], v, st,
+            verts, la, ha, vadj_off, vadj, ca, J, ta,
+            verts, voff[b], voff[b + 1], vadj_off, vadj, vclimb[b], J, body_joint[b],
+            dirs, p, enough + pad[a] + pad[b],
         )  # fmt: skip
         return d - pad[a] - pad[b]
     k = b - nm
     d = gjk_lower_bound(
-        verts, la, ha, vadj_off, vadj, ca, TA,
-        overts, ooff[k], ooff[k + 1], oadj_off, oadj, oclimb[k], _I4, v, st,
+        verts, la, ha, vadj_off, vadj, ca, J, ta,
+        overts, ooff[k], ooff[k + 1], oadj_off, oadj, oclimb[k], _I4, 0, dirs, p, enough + pad[a],
     )  # fmt: skip
     return d - pad[a]
 
@@ -425,7 +467,7 @@ def _pair_bounds(Jn, at, pairs, m, stop_at, out):
     for e in range(pairs.shape[0]):
         p = pairs[e]
         dirs[p, 0] = dirs[p, 1] = dirs[p, 2] = 0.0
-        out[e] = pair_lower_bound(p, Jn[at[e]], m, dirs)
+        out[e] = pair_lower_bound(p, Jn[at[e]], m, dirs, np.inf)
         if out[e] <= stop_at:
             return e + 1
     return pairs.shape[0]
@@ -439,11 +481,14 @@ def _node_eval(q, m, kin, slack, J, bound):
 
 
 @jit
-def _node_free(J, m, slack, bound, exact, pairs, dirs):
+def _node_free(J, m, slack, bound, exact, pairs, need, dirs):
     """-1 when a pair of ``pairs`` overlaps at ``J``, else the number of GJK bounds computed.
 
     Pairs whose bound is ``<= 0`` and not exact yet get their GJK bound (minus
-    ``slack``); the node is in collision when one of those is still ``<= 0``.
+    ``slack``); the node is in collision when one of those is still ``<= 0``. The
+    search for ``pairs[i]`` may stop once its bound exceeds ``max(need[i], 0)`` (what
+    the caller needs to know); a bound found that way is not marked exact, so a later
+    request for more runs the search again.
     """
     n = 0
     for i in range(pairs.shape[0]):
@@ -452,8 +497,9 @@ def _node_free(J, m, slack, bound, exact, pairs, dirs):
             if bound[p] <= 0.0:
                 return -1
             continue
-        bound[p] = pair_lower_bound(p, J, m, dirs) - slack
-        exact[p] = True
+        target = max(need[i], 0.0)
+        bound[p] = pair_lower_bound(p, J, m, dirs, target + slack) - slack
+        exact[p] = not bound[p] > target
         n += 1
         if bound[p] <= 0.0:
             return -1
@@ -470,22 +516,22 @@ def _is_free(q, m, kin, slack):
     dirs = np.zeros((P, 5))
     for p in range(P):
         if bound[p] <= 0.0:
-            if pair_lower_bound(p, J, m, dirs) - slack <= 0.0:
+            if pair_lower_bound(p, J, m, dirs, np.inf) - slack <= 0.0:
                 return False
     return True
 
 
 # ---------------------------------------------------------------------- certified edges
 @jit
-def _body_motion(J, D, loc, body_joint, centre, radius, out):
-    """Half-interval motion bound of every moving body from the midpoint placements ``J``.
+def _body_motion(J, D, loc, body_joint, centre, radius, bodies, n_bodies, out):
+    """Half-interval motion bound of moving bodies from the midpoint placements ``J``.
 
     The formula of :meth:`safeplan.planning.motion.MotionCertifier._local_motion`
-    (``loc`` = (joint axes, ancestor mask, G, H)), per body.
+    (``loc`` = (joint axes, ancestor mask, G, H)), for the bodies
+    ``bodies[:n_bodies]`` (into ``out[body]``; other entries are left as they are).
     """
     axes, anc, G, H = loc[0], loc[1], loc[2], loc[3]
     dof = D.shape[0]
-    nm = body_joint.shape[0]
     U = np.empty((dof, 3))
     UP = np.empty((dof, 3))
     for j in range(dof):
@@ -500,7 +546,8 @@ def _body_motion(J, D, loc, body_joint, centre, radius, out):
         UP[j, 1] = u2 * p0 - u0 * p2
         UP[j, 2] = u0 * p1 - u1 * p0
     A = np.abs(D)
-    for b in range(nm):
+    for ib in range(n_bodies):
+        b = bodies[ib]
         w0 = w1 = w2 = s0 = s1 = s2 = 0.0
         for j in range(dof):
             if anc[b, j]:
@@ -533,7 +580,7 @@ def _body_motion(J, D, loc, body_joint, centre, radius, out):
 
 
 @jit(inline=True)
-def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params, dirs, stats):
+def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, params, dirs, stats):
     """Certified check of the segment ``q0 -> q1`` whose ends are known free.
 
     ``J*``, ``b*``, ``x*``: the ends' joint placements, bounds (minus slack) and
@@ -566,13 +613,18 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
     EP = np.empty(ecap, dtype=np.int64)
     EM = np.empty(ecap)
     ne = 0
+    # motion bounds of every pair: W is stored transposed ((dof, P)) so that this
+    # runs over contiguous rows
+    Mp = np.zeros(P)
+    for j in range(dof):
+        a = Aabs[j]
+        Wj = WT[j]
+        for p in range(P):
+            Mp[p] += Wj[p] * a
     for p in range(P):
-        mp = 0.0
-        for j in range(dof):
-            mp += W[p, j] * Aabs[j]
-        if b0[p] + b1[p] <= mp:
+        if b0[p] + b1[p] <= Mp[p]:
             EP[ne] = p
-            EM[ne] = mp
+            EM[ne] = Mp[p]
             ne += 1
     if ne == 0:
         return True, 0
@@ -588,6 +640,9 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
     keep = np.empty(P, dtype=np.int64)
     keepm = np.empty(P)
     speed = np.empty(nm)
+    need = np.empty(P)
+    bodies = np.empty(nm, dtype=np.int64)
+    marked = np.zeros(nm, dtype=np.bool_)
     ok = True
     while head < tail:
         n0, n1, st, cnt = I0[head], I1[head], IS[head], IC[head]
@@ -608,15 +663,18 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
         for i in range(k):
             mmin = min(mmin, keepm[i])
         if k <= few or 0.5 * mmin < min_motion:
-            # exact bounds at both ends for the open pairs, then test again
-            for side in range(2):
-                nd = n0 if side == 0 else n1
-                for i in range(k):
-                    p = keep[i]
-                    if not NX[nd, p]:
-                        NB[nd, p] = pair_lower_bound(p, NJ[nd], m, dirs) - slack
-                        NX[nd, p] = True
-                        stats[0] += 1
+            # exact bounds at both ends for the open pairs, then test again; a search
+            # may stop once the pair is settled (the two bounds exceed its motion)
+            for i in range(k):
+                p = keep[i]
+                for side in range(2):
+                    nd, other = (n0, n1) if side == 0 else (n1, n0)
+                    if NX[nd, p] or NB[n0, p] + NB[n1, p] > keepm[i]:
+                        continue
+                    target = keepm[i] - NB[other, p]
+                    NB[nd, p] = pair_lower_bound(p, NJ[nd], m, dirs, target + slack) - slack
+                    NX[nd, p] = not NB[nd, p] > target
+                    stats[0] += 1
             k2 = 0
             for i in range(k):
                 p = keep[i]
@@ -650,9 +708,15 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
         nodes += 1
         for j in range(dof):
             NQ[nmid, j] = 0.5 * (NQ[n0, j] + NQ[n1, j])
-        _node_eval(NQ[nmid], m, kin, slack, NJ[nmid], NB[nmid])
+        # only the open pairs: the children's intervals ask about no other
+        _node_eval_pairs(NQ[nmid], m, kin, slack, keep[:k], NJ[nmid], NB[nmid])
         NX[nmid, :] = False
-        found = _node_free(NJ[nmid], m, slack, NB[nmid], NX[nmid], keep[:k], dirs)
+        # a pair is settled on both halves once its bound here exceeds half its motion
+        # bound minus the smaller end bound: GJK may stop there
+        for i in range(k):
+            p = keep[i]
+            need[i] = 0.5 * keepm[i] - min(NB[n0, p], NB[n1, p])
+        found = _node_free(NJ[nmid], m, slack, NB[nmid], NX[nmid], keep[:k], need, dirs)
         stats[1] += 1
         if found < 0:
             ok = False
@@ -662,8 +726,18 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, W, static, params
             mmax = max(mmax, keepm[i])
         local = use_local and 0.5 * mmax <= local_from
         if local:
+            # only the bodies of the open body-vs-scene pairs
+            nb = 0
+            for i in range(k):
+                p = keep[i]
+                if static[p] and not marked[pair_a[p]]:
+                    marked[pair_a[p]] = True
+                    bodies[nb] = pair_a[p]
+                    nb += 1
+            for i in range(nb):
+                marked[bodies[i]] = False
             Dm = NQ[n1] - NQ[n0]
-            _body_motion(NJ[nmid], Dm, loc, body_joint, centre, radius, speed)
+            _body_motion(NJ[nmid], Dm, loc, body_joint, centre, radius, bodies, nb, speed)
         # the children share one set of entries
         if ne + k > ecap:
             ecap = 2 * (ne + k)
@@ -777,7 +851,8 @@ def node_eval(q, F, LF, N, LN, slack, J, bound):
 @jit
 def node_free(J, F, LF, N, LN, slack, bound, exact, pairs, dirs):
     """:func:`_node_free` on a pack: -1 on a collision, else the GJK bounds computed."""
-    return _node_free(J, _model(F, LF, N, LN), slack, bound, exact, pairs, dirs)
+    need = np.full(pairs.shape[0], np.inf)
+    return _node_free(J, _model(F, LF, N, LN), slack, bound, exact, pairs, need, dirs)
 
 
 @jit
@@ -817,7 +892,9 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, sta
         if f[0] < 0:
             _node_eval(q, m, kin, slack, J, b)
             x[:] = False
-            f[0] = 1 if _node_free(J, m, slack, b, x, np.arange(P), dirs) >= 0 else 0
+            found = _node_free(J, m, slack, b, x, np.arange(P), np.full(P, np.inf), dirs)
+            f[0] = 1 if found >= 0 else 0
+            stats[0] += max(found, 0)
     if f0[0] == 0 or f1[0] == 0:
         return False, 0
     loc = (_a2(F, LF, 12), _a2(N, LN, 13), _a3(F, LF, 13), _a3(F, LF, 14))

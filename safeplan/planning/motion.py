@@ -207,10 +207,11 @@ class MotionCertifier:
             s = self.settings
             params = [s.distance_slack_m, s.min_motion_m, float(s.max_evaluations)]
             params += [float(_KERNEL_FEW_PAIRS), np.inf, 1.0 if self._local_ok else 0.0]
-            extra = {"G": G, "H": H, "W": W, "params": np.array(params), "anc": anc}
+            extra = {"G": G, "H": H, "W": W.T, "params": np.array(params), "anc": anc}
             self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
             self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
             self._kdirs = np.zeros((validity.n_pairs, 5))  # GJK search state per pair
+            self._kcertify = kernel.certify_edge
         #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
         self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
@@ -323,10 +324,11 @@ class MotionCertifier:
 
     def _certify_compiled(self, qa: np.ndarray, qb: np.ndarray) -> bool:
         """:meth:`_certify` by :func:`.kernel.certify_edge` (same bounds, compiled)."""
-        from safeplan.planning import kernel
-
         ea, eb = self._compiled_end(qa), self._compiled_end(qb)
-        ok, n = kernel.certify_edge(qa, *ea, qb, *eb, *self._kpack, self._kdirs, self.kernel_stats)
+        F, LF, N, LN = self._kpack
+        ok, n = self._kcertify(
+            qa, *ea, qb, *eb, F, LF, N, LN, self._kdirs, self.kernel_stats
+        )  # fmt: skip
         self.evaluations += int(n)
         return bool(ok)
 
