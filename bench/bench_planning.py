@@ -431,8 +431,13 @@ def run_variant(variant: str, placement, reference_cls) -> dict:
     planner = task.planner
     if variant == "reference":
         validity_cls, certifier_cls = reference_cls
+        current = checker.motion
         checker.validity = validity_cls(task.robot, task.scene, g.attached)
-        checker.motion = certifier_cls(checker.validity, checker.motion.settings)
+        checker.motion = certifier_cls(checker.validity, current.settings)
+        if not hasattr(checker.motion, "path_min_clearance"):
+            # the reported path clearance (after planning, not timed) postdates the
+            # reference commit: today's search gives it
+            checker.motion.path_min_clearance = current.path_min_clearance
         planner = "RRTConnect"  # the default of the reference commit
     r = plan(
         checker,
