@@ -311,6 +311,22 @@ def scaling_child(path: str, group: str) -> dict:
     from safeplan.margins import MarginModel
 
     stages: dict = {}
+    # What a process pays once whatever the input (imports, HiGHS's and numpy's first
+    # calls): the same commands on a 24-feature file first, timed apart, so that the
+    # stages below show what grows with the input.
+    t0 = time.perf_counter()
+    small = Path(path).with_name("warm_up_24.json")
+    if not small.exists():
+        doc = {"space": "se3", "object": {"box": {"size": list(SIZE_M)}}}
+        doc["features"] = box_specs(24, seed=24)
+        small.write_text(json.dumps(doc))
+    warm = load_scenario(small)
+    pb0 = compute_pose_bounds(warm, method="first_order" if group == "first_order" else "rigorous")
+    if group in ("bounds", "first_order"):
+        pb0.deviation_extents()
+    else:
+        _ = MarginModel.build(pb0.polytope, warm.object_shape, pb0.nominal.rotation).padding
+    fixed_s = time.perf_counter() - t0
 
     def stage(name: str, fn: Callable[[], object]) -> object:
         _reset_peak()
@@ -337,7 +353,7 @@ def scaling_child(path: str, group: str) -> dict:
         stage("margins, 6 axes", lambda: M.margin(axes))
         stage("padding", lambda: M.padding)
         stages["method"] = M.method
-    return {"rows": P.m, "A_bytes": int(P.A.nbytes), "stages": stages}
+    return {"rows": P.m, "A_bytes": int(P.A.nbytes), "stages": stages, "fixed_s": fixed_s}
 
 
 def bench_scaling(n_features: int, group: str, folder: Path) -> dict:
@@ -508,17 +524,23 @@ def main(argv: list[str] | None = None) -> int:
             "| peak / A |"
         )
         print("|---|---:|---:|---|---:|---:|---:|---:|")
+        per_feature: dict[tuple[str, str], list[float]] = {}
+        peaks: dict[tuple[str, str], list[float]] = {}
+        fixed: list[float] = []
         with tempfile.TemporaryDirectory() as tmp:
             for group in ("bounds", "first_order", "margins"):
                 for n in sizes:
                     r = bench_scaling(n, group, Path(tmp))
                     A = r["A_bytes"]
+                    fixed.append(r["fixed_s"])
                     for name, st in r["stages"].items():
                         if name == "method":
                             continue
                         label = (
                             group if group != "margins" else f"margins ({r['stages']['method']})"
                         )
+                        per_feature.setdefault((label, name), []).append(st["s"] / n)
+                        peaks.setdefault((label, name), []).append(st["peak"] / A)
                         print(
                             f"| {label} | {n} | {r['rows']} | {name} | {st['s']:.2f} s "
                             f"| {st['s'] / n * 1e6:.0f} | {st['peak'] / 1e6:.0f} MB "
@@ -527,7 +549,31 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print(
             "A = the row table (m x 6 float64). Peak = largest RSS during the stage above "
-            "the RSS at its start (VmHWM reset per stage)."
+            "the RSS at its start (VmHWM reset per stage). Before the stages each child ran "
+            f"the same commands on a 24-feature file: {min(fixed):.2f}-{max(fixed):.2f} s "
+            "(imports and first calls, paid once per process whatever the input), not "
+            "included above."
+        )
+        print()
+        print(
+            "| command | stage | us / feature (min - max over the sizes) | max / min "
+            "| largest peak / A |"
+        )
+        print("|---|---|---:|---:|---:|")
+        worst_ratio, worst_peak = 0.0, 0.0
+        for (label, name), t in per_feature.items():
+            ratio = max(t) / min(t)
+            worst_ratio = max(worst_ratio, ratio)
+            worst_peak = max(worst_peak, max(peaks[label, name]))
+            print(
+                f"| {label} | {name} | {min(t) * 1e6:.0f} - {max(t) * 1e6:.0f} | {ratio:.2f}x "
+                f"| {max(peaks[label, name]):.1f}x |"
+            )
+        print()
+        print(
+            f"Target: time per feature within 2x across {sizes[0]:,}-{sizes[-1]:,} features "
+            f"(worst stage {worst_ratio:.2f}x: {_ok(worst_ratio <= 2.0)}); peak memory a "
+            f"small constant times A (largest {worst_peak:.1f}x)."
         )
     return 0
 
