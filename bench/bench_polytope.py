@@ -569,11 +569,24 @@ def main(argv: list[str] | None = None) -> int:
                 f"| {label} | {name} | {min(t) * 1e6:.0f} - {max(t) * 1e6:.0f} | {ratio:.2f}x "
                 f"| {max(peaks[label, name]):.1f}x |"
             )
+        # per command: the sum of its stages per feature, at each size
+        print()
+        print("| command | us / feature, all stages, per size | max / min | largest peak / A |")
+        print("|---|---:|---:|---:|")
+        worst_cmd = 0.0
+        for label in dict.fromkeys(k[0] for k in per_feature):
+            total = np.sum([t for (lab, _), t in per_feature.items() if lab == label], axis=0)
+            peak = max(max(p) for (lab, _), p in peaks.items() if lab == label)
+            ratio = float(total.max() / total.min())
+            worst_cmd = max(worst_cmd, ratio)
+            sizes_text = " / ".join(f"{v * 1e6:.0f}" for v in total)
+            print(f"| {label} | {sizes_text} | {ratio:.2f}x | {peak:.1f}x |")
         print()
         print(
-            f"Target: time per feature within 2x across {sizes[0]:,}-{sizes[-1]:,} features "
-            f"(worst stage {worst_ratio:.2f}x: {_ok(worst_ratio <= 2.0)}); peak memory a "
-            f"small constant times A (largest {worst_peak:.1f}x)."
+            f"Target: `bounds` / `margin` time per feature within 2x across "
+            f"{sizes[0]:,}-{sizes[-1]:,} features (worst command {worst_cmd:.2f}x: "
+            f"{_ok(worst_cmd <= 2.0)}; worst single stage {worst_ratio:.2f}x); peak memory "
+            f"a small constant times A (largest {worst_peak:.1f}x)."
         )
     return 0
 

@@ -252,7 +252,7 @@ class RowGenerationLP:
     #: rows added per round: the most violated ones
     BATCH = 64
     #: rows scanned for the starting working set
-    SEED_SAMPLE = 20_000
+    SEED_SAMPLE = 4_000
     #: rows per block of the row norms
     NORM_BLOCK = 16384
 
