@@ -516,7 +516,8 @@ def _is_free(q, m, kin, slack):
     dirs = np.zeros((P, 5))
     for p in range(P):
         if bound[p] <= 0.0:
-            if pair_lower_bound(p, J, m, dirs, np.inf) - slack <= 0.0:
+            # only the sign matters here: GJK may stop once the bound is above 0
+            if pair_lower_bound(p, J, m, dirs, slack) - slack <= 0.0:
                 return False
     return True
 

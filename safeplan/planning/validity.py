@@ -27,6 +27,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -274,6 +275,11 @@ class ValidityChecker:
         self._obstacle_vertices = world_vertices
         #: the compiled path's arrays (:mod:`.kernel`), or None (numpy and FCL only)
         self.kernel = _kernel_model(self, world_vertices, o_list, R_list, h_list)
+        self._is_free: Any = None
+        if self.kernel is not None:
+            from safeplan.planning import kernel
+
+            self._is_free = kernel.is_free  # looked up once: the state check is hot
 
     # ------------------------------------------------------------------ queries
 
@@ -297,9 +303,7 @@ class ValidityChecker:
         self.state_checks += 1
         k = self.kernel
         if k is not None:
-            from safeplan.planning import kernel
-
-            return bool(kernel.is_free(q, *k.pack, TOL.kernel_contact_m))
+            return bool(self._is_free(q, *k.pack, TOL.kernel_contact_m))
         T, lb = self._place_bounds(q)
         candidates = np.flatnonzero(lb <= 0.0)
         if candidates.size == 0:
