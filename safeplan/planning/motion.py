@@ -25,8 +25,8 @@ distances (reject). Nothing is ever accepted on a sample alone.
 
 The order of the work is what makes it cheap; it never lets a colliding segment
 pass (only the evaluation budget and the ``min_motion_m`` cut-off, in near contact,
-could tell two orders apart). Every edge is checked from its lexicographically
-smaller end, so both directions get the same verdict. The work order:
+could tell two orders apart). Every edge is checked from the end whose bytes sort
+first (a fixed order of the two ends), so both directions get the same verdict. The work order:
 
 - the ends are tested for collision first (FCL only where bounding volumes
   overlap), and their states and every FCL distance known there are cached:
@@ -227,22 +227,28 @@ class MotionCertifier:
             qb: (dof,) end of the segment, trusted (in limits).
         """
         self.motion_checks += 1
-        if qb.tolist() < qa.tolist():
-            qa, qb = qb, qa  # the same work, so the same verdict, in both directions
-        key = qa.tobytes() + qb.tobytes()
+        ka, kb = qa.tobytes(), qb.tobytes()
+        if kb < ka:
+            # one direction per edge (any fixed order of the ends): the same work, so
+            # the same verdict, whichever way the edge is asked for
+            qa, qb, ka, kb = qb, qa, kb, ka
+        key = ka + kb
         verdicts = self._verdicts
         verdict = verdicts.get(key)
         if verdict is not None:
             verdicts.move_to_end(key)
             return verdict
-        verdict = self._certify(qa, qb)
+        if self._kernel is not None:
+            verdict = self._certify_compiled(qa, qb, ka, kb)
+        else:
+            verdict = self._certify(qa, qb)
         verdicts[key] = verdict
         if len(verdicts) > self.settings.verdict_cache_size:
             verdicts.popitem(last=False)
         return verdict
 
     def _certify(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """:meth:`check_motion` for ``qa`` <= ``qb`` (lexicographically), not cached."""
+        """:meth:`check_motion` for ``qa`` before ``qb`` (in its order), not cached."""
         if self._kernel is not None:
             return self._certify_compiled(qa, qb)
         na, nb = self._endpoint(qa), self._endpoint(qb)
@@ -322,9 +328,15 @@ class MotionCertifier:
                 level.append((nm, n1, half, idx))
         return not few or self._bisect_few(few, budget)
 
-    def _certify_compiled(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """:meth:`_certify` by :func:`.kernel.certify_edge` (same bounds, compiled)."""
-        ea, eb = self._compiled_end(qa), self._compiled_end(qb)
+    def _certify_compiled(
+        self, qa: np.ndarray, qb: np.ndarray, ka: bytes | None = None, kb: bytes | None = None
+    ) -> bool:
+        """:meth:`_certify` by :func:`.kernel.certify_edge` (same bounds, compiled).
+
+        ``ka``, ``kb``: the ends' bytes when the caller has them (the end cache's keys).
+        """
+        ea = self._compiled_end(qa, ka)
+        eb = self._compiled_end(qb, kb)
         F, LF, N, LN = self._kpack
         ok, n = self._kcertify(
             qa, *ea, qb, *eb, F, LF, N, LN, self._kdirs, self.kernel_stats
@@ -355,13 +367,14 @@ class MotionCertifier:
         self.kernel_stats[:] = 0
         _WARM = True
 
-    def _compiled_end(self, q: np.ndarray) -> tuple:
+    def _compiled_end(self, q: np.ndarray, key: bytes | None = None) -> tuple:
         """An edge end's buffers for the kernel (placements, bounds, exact flags, state).
 
         Cached by configuration: planners test many edges from the same tree node. A new
         end's state is -1 until :func:`.kernel.certify_edge` has evaluated it.
         """
-        key = q.tobytes()
+        if key is None:
+            key = q.tobytes()
         cache = self._kcache
         end = cache.get(key)
         if end is not None:
