@@ -5,8 +5,8 @@
   sets (checked against the exact distance from a quadratic programme and against
   the closest vertex pair), is tight, and the hull-walking support equals a scan;
 - the kernel's state check agrees with FCL (the numpy path) on random states;
-- the compiled certifier gives the numpy certifier's verdicts, and every edge it
-  accepts is free on a dense re-check at exactly sampled configurations.
+- the compiled certifier accepts every edge the numpy certifier accepts, and every
+  edge it accepts is free on a dense re-check at exactly sampled configurations.
 """
 
 from __future__ import annotations
@@ -147,7 +147,10 @@ def test_state_check_agrees_with_fcl(demo_checker):
 
 
 def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker):
-    """Same verdicts on random edges near the demo's obstacles; accepted edges are free.
+    """On random edges near the demo's obstacles the compiled certifier accepts every
+    edge the numpy one does (it may accept more: its test along a pair's direction
+    settles pairs the distances alone leave open, so budgets run out later), and every
+    edge it accepts is free.
 
     The dense re-check uses FCL collision tests at 400 configurations per accepted edge.
     """
@@ -166,7 +169,7 @@ def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker)
         qb = np.clip(qa + rng.normal(size=robot.dof) * 0.4, robot.lower, robot.upper)
         ours = checker.check_motion_trusted(qa, qb)
         theirs = numpy_checker.check_motion_trusted(qa, qb)
-        assert ours == theirs
+        assert ours or not theirs
         if ours:
             accepted += 1
             v.kernel = None

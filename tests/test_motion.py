@@ -266,6 +266,68 @@ def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
     assert tighter > 0  # on short intervals it beats the reach radii
 
 
+def test_motion_along_a_direction_bounds_the_sampled_motion_of_every_body(robot):
+    """The compiled kernel's bound along a direction holds for every body-vs-scene pair.
+
+    ``kernel._directional_half`` bounds how far any point of a body moves along a unit
+    ``n`` over either half of an interval (what the certificate along a pair's GJK
+    direction needs). Over both halves of random intervals and for random directions
+    and the axes, the summed motion along ``n`` of every vertex of the body, over fine
+    samples, never exceeds it; and it is below the isotropic local bound.
+    """
+    from safeplan.planning import kernel
+
+    checker = SafetyChecker(robot, table_scene(), held_box())
+    v, mc = checker.validity, checker.motion
+    if v.kernel is None:
+        pytest.skip(f"no compiled kernels: {kernel.__name__} needs numba")
+    arrays = v.kernel.arrays
+    G, H = mc._local_arrays
+    anc = np.ascontiguousarray(mc._anc, dtype=np.int64)
+    loc = (np.ascontiguousarray(arrays["axes"], dtype=float), anc, G, H)
+    body_joint = np.ascontiguousarray(arrays["body_joint"], dtype=np.int64)
+    centre = np.ascontiguousarray(arrays["centre"], dtype=float)
+    radius = np.ascontiguousarray(arrays["radius"], dtype=float)
+    nm = len(v.body_names)
+    bodies = np.unique(v.pair_a[v.pair_b >= nm]).astype(np.int64)
+    rng = np.random.default_rng(8)
+    N = rng.normal(size=(12, 3))
+    N = np.vstack([np.eye(3), N / np.linalg.norm(N, axis=1, keepdims=True)])
+    smaller = 0
+    for scale in (0.02, 0.1, 0.5):
+        for _ in range(6):
+            q0 = rng.uniform(robot.lower, robot.upper)
+            q1 = np.clip(q0 + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
+            qm = 0.5 * (q0 + q1)
+            J = np.ascontiguousarray(robot.joint_placements(qm), dtype=float)
+            out, parts = np.empty(nm), np.empty((nm, 7))
+            kernel._body_motion(
+                J, q1 - q0, loc, body_joint, centre, radius, bodies, len(bodies), out, parts
+            )
+            paths = []
+            for lo, hi in ((q0, qm), (qm, q1)):
+                X = []
+                for t in np.linspace(0.0, 1.0, 121):
+                    Jt = robot.joint_placements(lo + t * (hi - lo))
+                    X.append(
+                        [
+                            v.body_points[b] @ Jt[j, :3, :3].T + Jt[j, :3, 3]
+                            for b, j in enumerate(v.body_joint.tolist())
+                        ]
+                    )
+                paths.append(X)
+            for b in bodies.tolist():
+                for n in N:
+                    half = kernel._directional_half(parts, b, radius[b], n[0], n[1], n[2])
+                    assert half <= out[b] + 1e-12
+                    smaller += int(half < 0.9 * out[b])
+                    for X in paths:
+                        along = np.array([x[b] @ n for x in X])  # (t, points)
+                        moved = np.abs(np.diff(along, axis=0)).sum(axis=0).max()
+                        assert moved <= half + 1e-12, (v.body_names[b], moved, half)
+    assert smaller > 0  # along some directions it beats the isotropic bound
+
+
 def test_vectorised_pieces_agree_with_the_scalar_ones(demo_checker):
     """Batched FK, states and pair distances give what one configuration at a time gives."""
     checker = demo_checker()

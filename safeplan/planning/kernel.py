@@ -29,10 +29,17 @@ What they compute, and why it is sound:
   ``d0 + d1 > m``; ``m`` is the reach-radius bound ``W @ |dq|`` or, for body-vs-scene
   pairs of a revolute chain, the smaller midpoint bound of
   :meth:`.motion.MotionCertifier._local_motion` (same formula, :func:`_body_motion`).
-  Intervals are bisected breadth first; every midpoint is collision-checked on the
-  pairs still open; the edge is rejected on a collision, when a motion bound falls
-  below ``min_motion`` with a pair still open, or when the evaluation budget is spent.
-  Nothing is accepted on a sample.
+  A body-vs-scene pair is also settled on a half interval when its gaps ``g0``, ``g1``
+  along one unit direction ``n`` (its last GJK direction; ``g = min n . a - max n . b``,
+  which is positive only when the plane normal to ``n`` separates the pair, and never
+  more than the distance) exceed the pair's motion bound along ``n``
+  (:func:`_directional_half`: only the velocity's component along ``n`` and the
+  rotation about axes across ``n`` move the gap); for any fixed ``n`` the gap stays
+  positive on the interval when ``g0 + g1`` exceeds that bound, by the same argument
+  as for distances. Intervals are bisected breadth first; every midpoint is
+  collision-checked on the pairs still open; the edge is rejected on a collision,
+  when a motion bound falls below ``min_motion`` with a pair still open, or when the
+  evaluation budget is spent. Nothing is accepted on a sample.
 
 Every distance bound is used minus ``slack`` (as in the numpy path), and a pair whose
 bound minus slack is ``<= 0`` at a configuration counts as a collision there.
@@ -63,6 +70,10 @@ __all__ = [
     "pair_lower_bound",
 ]
 
+#: a pair is also tested along its last GJK direction when the motion bound along that
+#: direction is below this fraction of the isotropic one (below that the saving in
+#: bisection outweighs the supports the test takes)
+_DIRECTIONAL_FROM = 0.7
 #: GJK iterations at most (polytopes converge in far fewer; the bound holds at any stop).
 _GJK_ITERATIONS = 64
 #: GJK stops once the gap between its upper and lower bound is below this fraction of
@@ -524,12 +535,14 @@ def _is_free(q, m, kin, slack):
 
 # ---------------------------------------------------------------------- certified edges
 @jit
-def _body_motion(J, D, loc, body_joint, centre, radius, bodies, n_bodies, out):
+def _body_motion(J, D, loc, body_joint, centre, radius, bodies, n_bodies, out, parts):
     """Half-interval motion bound of moving bodies from the midpoint placements ``J``.
 
     The formula of :meth:`safeplan.planning.motion.MotionCertifier._local_motion`
     (``loc`` = (joint axes, ancestor mask, G, H)), for the bodies
     ``bodies[:n_bodies]`` (into ``out[body]``; other entries are left as they are).
+    ``parts[body]`` gets the terms: the centre's velocity (3), the angular velocity (3)
+    and the remainder ``(rate bounds) / 2`` (see :func:`_directional_half`).
     """
     axes, anc, G, H = loc[0], loc[1], loc[2], loc[3]
     dof = D.shape[0]
@@ -578,6 +591,55 @@ def _body_motion(J, D, loc, body_joint, centre, radius, bodies, n_bodies, out):
         speed += r * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         speed += 0.5 * (dv + r * dw)
         out[b] = 0.5 * speed
+        parts[b, 0], parts[b, 1], parts[b, 2] = v0, v1, v2
+        parts[b, 3], parts[b, 4], parts[b, 5] = w0, w1, w2
+        parts[b, 6] = 0.5 * (dv + r * dw)
+
+
+@jit(inline=True)
+def _separation(p, J, g, nx, ny, nz, dirs):
+    """Gap between body and obstacle of pair ``p`` along the unit ``n``, pad subtracted.
+
+    ``min_{a in A} n . a - pad - max_{b in B} n . b`` at placements ``J``: positive when
+    the plane normal to ``n`` separates them, and never more than their distance. The
+    support walks start at the pair's last support vertices (``dirs[p, 3:5]``). ``g``:
+    the arrays it reads, unpacked once by the caller (see :func:`_certify_edge`).
+    """
+    body_joint, pair_a, pair_b, verts, voff, pad = g[0], g[1], g[2], g[3], g[4], g[5]
+    overts, ooff = g[6], g[7]
+    vadj_off, vadj, vclimb, oadj_off, oadj, oclimb = g[8], g[9], g[10], g[11], g[12], g[13]
+    nm = body_joint.shape[0]
+    a, k = pair_a[p], pair_b[p] - nm
+    ta = body_joint[a]
+    sa, sb = int(dirs[p, 3]), int(dirs[p, 4])
+    _, ax, ay, az = _support(
+        verts, voff[a], voff[a + 1], J, ta, -nx, -ny, -nz, vadj_off, vadj, vclimb[a], sa
+    )  # fmt: skip
+    _, bx, by, bz = _support(
+        overts, ooff[k], ooff[k + 1], _I4, 0, nx, ny, nz, oadj_off, oadj, oclimb[k], sb
+    )  # fmt: skip
+    return (nx * ax + ny * ay + nz * az) - pad[a] - (nx * bx + ny * by + nz * bz)
+
+
+@jit(inline=True)
+def _directional_half(parts, b, r, nx, ny, nz):
+    """Bound on the change of a body's gap along the unit ``n`` over either half interval.
+
+    Every point ``x`` of the body (bounding sphere ``(c, r)``) has ``n . dx/dt = n . v_c
+    + (x - c) . (n x w)``, so ``|n . dx/dt| <= |n . v_c| + r |n x w|``; ``v_c`` and ``w``
+    (exact at the midpoint) change over half the interval by at most the remainder
+    terms of :func:`_body_motion`, which bound the change of their components along
+    ``n`` too. So the gap ``min n . x - max n . y`` (obstacle fixed) changes at most at
+    ``|n . v_c| + r |n x w| + remainder``; over a half interval (length 1/2), at most
+    half of that.
+    """
+    v0, v1, v2 = parts[b, 0], parts[b, 1], parts[b, 2]
+    w0, w1, w2 = parts[b, 3], parts[b, 4], parts[b, 5]
+    c0 = ny * w2 - nz * w1
+    c1 = nz * w0 - nx * w2
+    c2 = nx * w1 - ny * w0
+    rate = abs(nx * v0 + ny * v1 + nz * v2) + r * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+    return 0.5 * (rate + parts[b, 6])
 
 
 @jit(inline=True)
@@ -598,6 +660,11 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
     P = pair_a.shape[0]
     dof = q0.shape[0]
     nm = body_joint.shape[0]
+    # the arrays of _separation, unpacked once
+    sep = (
+        m[0], m[2], m[3], m[8], m[9], m[10], m[11], m[12],
+        m[15], m[16], m[17], m[18], m[19], m[20],
+    )  # fmt: skip
     # nodes: q, placements, bounds, exact flags (grown by doubling)
     cap = 16
     NQ = np.empty((cap, dof))
@@ -641,7 +708,12 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
     keep = np.empty(P, dtype=np.int64)
     keepm = np.empty(P)
     speed = np.empty(nm)
+    parts = np.empty((nm, 7))
     need = np.empty(P)
+    iso = np.empty(P)
+    gmid = np.empty(P)
+    halfn = np.empty(P)
+    nvec = np.empty((P, 3))
     bodies = np.empty(nm, dtype=np.int64)
     marked = np.zeros(nm, dtype=np.bool_)
     ok = True
@@ -738,10 +810,10 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
             for i in range(nb):
                 marked[bodies[i]] = False
             Dm = NQ[n1] - NQ[n0]
-            _body_motion(NJ[nmid], Dm, loc, body_joint, centre, radius, bodies, nb, speed)
-        # the children share one set of entries
-        if ne + k > ecap:
-            ecap = 2 * (ne + k)
+            _body_motion(NJ[nmid], Dm, loc, body_joint, centre, radius, bodies, nb, speed, parts)
+        # each child gets its own entries: a pair may be settled on one half only
+        if ne + 2 * k > ecap:
+            ecap = 2 * (ne + 2 * k)
             EP2 = np.empty(ecap, dtype=np.int64)
             EM2 = np.empty(ecap)
             EP2[:ne], EM2[:ne] = EP[:ne], EM[:ne]
@@ -749,10 +821,22 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
         for i in range(k):
             p = keep[i]
             half = 0.5 * keepm[i]
+            halfn[i] = np.inf
             if local and static[p]:
                 half = min(half, speed[pair_a[p]])
-            EP[ne + i] = p
-            EM[ne + i] = half
+                # the gap along one direction (the pair's last GJK direction): its
+                # change is bounded by the motion along that direction only
+                nx, ny, nz = dirs[p, 0], dirs[p, 1], dirs[p, 2]
+                nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+                if nn > 0.0 and NB[nmid, p] < half:
+                    nx, ny, nz = nx / nn, ny / nn, nz / nn
+                    b = pair_a[p]
+                    hn = _directional_half(parts, b, radius[b], nx, ny, nz)
+                    if hn < _DIRECTIONAL_FROM * half:
+                        nvec[i, 0], nvec[i, 1], nvec[i, 2] = nx, ny, nz
+                        gmid[i] = _separation(p, NJ[nmid], sep, nx, ny, nz, dirs) - slack
+                        halfn[i] = hn
+            iso[i] = half
         if tail + 2 > icap:
             icap *= 2
             I02 = np.empty(icap, dtype=np.int64)
@@ -762,10 +846,27 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
             I02[:tail], I12[:tail] = I0[:tail], I1[:tail]
             IS2[:tail], IC2[:tail] = IS[:tail], IC[:tail]
             I0, I1, IS, IC = I02, I12, IS2, IC2
-        I0[tail], I1[tail], IS[tail], IC[tail] = n0, nmid, ne, k
-        I0[tail + 1], I1[tail + 1], IS[tail + 1], IC[tail + 1] = nmid, n1, ne, k
-        tail += 2
-        ne += k
+        for side in range(2):
+            nend = n0 if side == 0 else n1
+            start = ne
+            for i in range(k):
+                p = keep[i]
+                if NB[nend, p] + NB[nmid, p] > iso[i]:
+                    continue  # settled by the distance bounds
+                if halfn[i] < np.inf:
+                    g = _separation(p, NJ[nend], sep, nvec[i, 0], nvec[i, 1], nvec[i, 2], dirs)
+                    if g - slack + gmid[i] > halfn[i]:
+                        continue  # settled along the direction
+                EP[ne] = p
+                EM[ne] = iso[i]
+                ne += 1
+            if ne > start:
+                if side == 0:
+                    I0[tail], I1[tail] = n0, nmid
+                else:
+                    I0[tail], I1[tail] = nmid, n1
+                IS[tail], IC[tail] = start, ne - start
+                tail += 1
     # keep what was learnt at the ends
     b0[:] = NB[0]
     x0[:] = NX[0]
