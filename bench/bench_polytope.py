@@ -21,12 +21,11 @@
 4. ``--only scaling`` (issue 13 s.3): ``safeplan bounds`` (rigorous and first-order)
    and ``margin`` stages at 10^3, 10^4 and 10^5 features, one fresh child process per
    size and command: time per feature and peak RSS above the stage's start against the
-   row table ``A``. Measured (commit e1c49df, two runs, shared machine): rigorous pose +
-   polytope 222-501 / 111-133 / 53-117 us per feature at 11 / 4.7 / 3.4x A (before the
-   row blocks: 16.5 / 10.0 / 9.1x A); extents 125-450 / 61-76 / 47-70 us per feature at
-   16 / 2.1 / 2.0x A; ``MarginModel.build`` 50-179 / 54-80 / 34-66 us per feature; read
-   + validate 46-136 / 44-62 / 50-74 us per feature at 1.7-1.9x A. At 10^3 features the
-   fixed costs of a stage (a few tenths of a second, ~16 MB) dominate.
+   row table ``A``, after a 24-feature warm-up run in the same child (imports and first
+   calls, timed apart); a summary per stage and per command (the sum of its stages)
+   against the targets. Measured (commit 734a778, quiet machine): ``bounds`` 158 /
+   128 / 151 us per feature at 10^3 / 10^4 / 10^5 features (1.23x), ``margin`` 189 /
+   136 / 165 (1.38x), peak at most 6.0x A.
 
 Targets: <= 30 us per feature at 1000 features; batch support >= 300x faster than the
 linprog loop with answers equal to 1e-9; guaranteed build at most 3x the first-order
