@@ -225,6 +225,23 @@ def test_a_colliding_end_is_rejected_after_it_was_seen_free_elsewhere(robot):
     assert checker.check_motion(q_near, q_free)
 
 
+def _vertex_paths(robot, v, lo, hi, samples: int = 121) -> list:
+    """World vertices of every body at ``samples`` configurations from ``lo`` to ``hi``.
+
+    ``X[t][b]``: body ``b``'s vertices (k, 3) at the ``t``-th configuration.
+    """
+    X = []
+    for t in np.linspace(0.0, 1.0, samples):
+        Jt = robot.joint_placements(lo + t * (hi - lo))
+        X.append(
+            [
+                v.body_points[b] @ Jt[j, :3, :3].T + Jt[j, :3, 3]
+                for b, j in enumerate(v.body_joint.tolist())
+            ]
+        )
+    return X
+
+
 def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
     """The midpoint (first-order + remainder) bound holds for every body-vs-scene pair.
 
@@ -248,16 +265,7 @@ def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
             bound = mc._local_motion(J, (q1 - q0)[None], at, static)
             tighter += int(np.sum(bound < 0.5 * mc.weights[static] @ np.abs(q1 - q0)))
             for lo, hi in ((q0, qm), (qm, q1)):
-                ts = np.linspace(0.0, 1.0, 121)
-                X = []
-                for t in ts:
-                    Jt = robot.joint_placements(lo + t * (hi - lo)).copy()
-                    X.append(
-                        [
-                            v.body_points[b] @ Jt[j, :3, :3].T + Jt[j, :3, 3]
-                            for b, j in enumerate(v.body_joint.tolist())
-                        ]
-                    )
+                X = _vertex_paths(robot, v, lo, hi)
                 for k, p in enumerate(static.tolist()):
                     a = int(v.pair_a[p])
                     path = np.array([x[a] for x in X])  # (t, points, 3)
@@ -304,18 +312,7 @@ def test_motion_along_a_direction_bounds_the_sampled_motion_of_every_body(robot)
             kernel._body_motion(
                 J, q1 - q0, loc, body_joint, centre, radius, bodies, len(bodies), out, parts
             )
-            paths = []
-            for lo, hi in ((q0, qm), (qm, q1)):
-                X = []
-                for t in np.linspace(0.0, 1.0, 121):
-                    Jt = robot.joint_placements(lo + t * (hi - lo))
-                    X.append(
-                        [
-                            v.body_points[b] @ Jt[j, :3, :3].T + Jt[j, :3, 3]
-                            for b, j in enumerate(v.body_joint.tolist())
-                        ]
-                    )
-                paths.append(X)
+            paths = [_vertex_paths(robot, v, lo, hi) for lo, hi in ((q0, qm), (qm, q1))]
             for b in bodies.tolist():
                 for n in N:
                     half = kernel._directional_half(parts, b, radius[b], n[0], n[1], n[2])

@@ -10,7 +10,7 @@ What they compute, and why it is sound:
 
 - :func:`forward_kinematics`: ``T_j = T_parent(j) @ T_parent_joint(j) @ X_j(q_j)``
   (Rodrigues for revolute joints), as Pinocchio does (checked against it in the tests).
-- :func:`node_bounds`: the broadphase lower bounds of every pair, as
+- :func:`_broadphase`: the broadphase lower bounds of the pairs, as
   ``ValidityChecker._place_bounds``: a moving body's bounding sphere against an
   obstacle's oriented box, or two spheres; ``<= 0`` says nothing.
 - :func:`pair_lower_bound`: a lower bound on the distance between the two convex
@@ -62,7 +62,6 @@ __all__ = [
     "forward_kinematics",
     "gjk_lower_bound",
     "is_free",
-    "node_bounds",
     "node_eval",
     "node_free",
     "pack",
@@ -137,12 +136,20 @@ def _centres(J, body_joint, centre, C):
 
 
 @jit
-def node_bounds(J, body_joint, centre, pair_a, pair_b, rho, obb_o, obb_R, obb_h, slack, out):
-    """Broadphase lower bound of every pair minus ``slack`` into ``out`` ((P,))."""
+def _broadphase(
+    J, body_joint, centre, pair_a, pair_b, rho, obb_o, obb_R, obb_h, slack,
+    pairs, count, subset, out,
+):  # fmt: skip
+    """Broadphase lower bounds minus ``slack`` into ``out[p]``, at joint placements ``J``.
+
+    For ``p = pairs[i]`` (``subset``) or ``p = i`` (every pair), ``i < count``: a
+    moving body's bounding sphere against an obstacle's oriented box, or two spheres.
+    """
     nm = body_joint.shape[0]
     C = np.empty((nm, 3))
     _centres(J, body_joint, centre, C)
-    for p in range(pair_a.shape[0]):
+    for i in range(count):
+        p = pairs[i] if subset else i
         a, b = pair_a[p], pair_b[p]
         if b < nm:
             dx, dy, dz = C[a, 0] - C[b, 0], C[a, 1] - C[b, 1], C[a, 2] - C[b, 2]
@@ -151,40 +158,11 @@ def node_bounds(J, body_joint, centre, pair_a, pair_b, rho, obb_o, obb_R, obb_h,
         k = b - nm
         dx, dy, dz = C[a, 0] - obb_o[k, 0], C[a, 1] - obb_o[k, 1], C[a, 2] - obb_o[k, 2]
         s = 0.0
-        for i in range(3):
-            e = abs(dx * obb_R[k, 0, i] + dy * obb_R[k, 1, i] + dz * obb_R[k, 2, i]) - obb_h[k, i]
-            if e > 0.0:
-                s += e * e
-        out[p] = math.sqrt(s) - rho[p] - slack
-
-
-@jit
-def _node_eval_pairs(q, m, kin, slack, pairs, J, bound):
-    """FK at ``q`` into ``J``, broadphase bounds (minus ``slack``) of ``pairs`` only.
-
-    The other entries of ``bound`` are left as they are: a bisection midpoint is only
-    ever asked about the pairs still open on its interval.
-    """
-    forward_kinematics(q, kin[0], kin[1], kin[2], kin[3], kin[4], J)
-    body_joint, pair_a, pair_b, rho, obb_o, obb_R, obb_h = m[0], m[2], m[3], m[4], m[5], m[6], m[7]
-    nm = body_joint.shape[0]
-    C = np.empty((nm, 3))
-    _centres(J, body_joint, m[1], C)
-    for i in range(pairs.shape[0]):
-        p = pairs[i]
-        a, b = pair_a[p], pair_b[p]
-        if b < nm:
-            dx, dy, dz = C[a, 0] - C[b, 0], C[a, 1] - C[b, 1], C[a, 2] - C[b, 2]
-            bound[p] = math.sqrt(dx * dx + dy * dy + dz * dz) - rho[p] - slack
-            continue
-        k = b - nm
-        dx, dy, dz = C[a, 0] - obb_o[k, 0], C[a, 1] - obb_o[k, 1], C[a, 2] - obb_o[k, 2]
-        s = 0.0
         for r in range(3):
             e = abs(dx * obb_R[k, 0, r] + dy * obb_R[k, 1, r] + dz * obb_R[k, 2, r]) - obb_h[k, r]
             if e > 0.0:
                 s += e * e
-        bound[p] = math.sqrt(s) - rho[p] - slack
+        out[p] = math.sqrt(s) - rho[p] - slack
 
 
 # ---------------------------------------------------------------------- distances
@@ -421,6 +399,7 @@ def gjk_lower_bound(
 
 
 _I4 = np.eye(4).reshape(1, 4, 4)
+_NO_PAIRS = np.zeros(0, dtype=np.int64)
 
 
 @jit
@@ -488,7 +467,10 @@ def _pair_bounds(Jn, at, pairs, m, stop_at, out):
 def _node_eval(q, m, kin, slack, J, bound):
     """FK and broadphase bounds (minus ``slack``) at ``q`` into ``J`` and ``bound``."""
     forward_kinematics(q, kin[0], kin[1], kin[2], kin[3], kin[4], J)
-    node_bounds(J, m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], slack, bound)
+    P = m[2].shape[0]
+    _broadphase(
+        J, m[0], m[1], m[2], m[3], m[4], m[5], m[6], m[7], slack, _NO_PAIRS, P, False, bound
+    )  # fmt: skip
 
 
 @jit
@@ -597,17 +579,16 @@ def _body_motion(J, D, loc, body_joint, centre, radius, bodies, n_bodies, out, p
 
 
 @jit(inline=True)
-def _separation(p, J, g, nx, ny, nz, dirs):
+def _separation(p, J, m, nx, ny, nz, dirs):
     """Gap between body and obstacle of pair ``p`` along the unit ``n``, pad subtracted.
 
     ``min_{a in A} n . a - pad - max_{b in B} n . b`` at placements ``J``: positive when
     the plane normal to ``n`` separates them, and never more than their distance. The
-    support walks start at the pair's last support vertices (``dirs[p, 3:5]``). ``g``:
-    the arrays it reads, unpacked once by the caller (see :func:`_certify_edge`).
+    support walks start at the pair's last support vertices (``dirs[p, 3:5]``).
     """
-    body_joint, pair_a, pair_b, verts, voff, pad = g[0], g[1], g[2], g[3], g[4], g[5]
-    overts, ooff = g[6], g[7]
-    vadj_off, vadj, vclimb, oadj_off, oadj, oclimb = g[8], g[9], g[10], g[11], g[12], g[13]
+    body_joint, pair_a, pair_b = m[0], m[2], m[3]
+    verts, voff, pad, overts, ooff = m[8], m[9], m[10], m[11], m[12]
+    vadj_off, vadj, vclimb, oadj_off, oadj, oclimb = m[15], m[16], m[17], m[18], m[19], m[20]
     nm = body_joint.shape[0]
     a, k = pair_a[p], pair_b[p] - nm
     ta = body_joint[a]
@@ -660,11 +641,6 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
     P = pair_a.shape[0]
     dof = q0.shape[0]
     nm = body_joint.shape[0]
-    # the arrays of _separation, unpacked once
-    sep = (
-        m[0], m[2], m[3], m[8], m[9], m[10], m[11], m[12],
-        m[15], m[16], m[17], m[18], m[19], m[20],
-    )  # fmt: skip
     # nodes: q, placements, bounds, exact flags (grown by doubling)
     cap = 16
     NQ = np.empty((cap, dof))
@@ -782,7 +758,11 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
         for j in range(dof):
             NQ[nmid, j] = 0.5 * (NQ[n0, j] + NQ[n1, j])
         # only the open pairs: the children's intervals ask about no other
-        _node_eval_pairs(NQ[nmid], m, kin, slack, keep[:k], NJ[nmid], NB[nmid])
+        forward_kinematics(NQ[nmid], kin[0], kin[1], kin[2], kin[3], kin[4], NJ[nmid])
+        _broadphase(
+            NJ[nmid], body_joint, centre, pair_a, m[3], m[4], m[5], m[6], m[7], slack,
+            keep, k, True, NB[nmid],
+        )  # fmt: skip
         NX[nmid, :] = False
         # a pair is settled on both halves once its bound here exceeds half its motion
         # bound minus the smaller end bound: GJK may stop there
@@ -834,7 +814,7 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
                     hn = _directional_half(parts, b, radius[b], nx, ny, nz)
                     if hn < _DIRECTIONAL_FROM * half:
                         nvec[i, 0], nvec[i, 1], nvec[i, 2] = nx, ny, nz
-                        gmid[i] = _separation(p, NJ[nmid], sep, nx, ny, nz, dirs) - slack
+                        gmid[i] = _separation(p, NJ[nmid], m, nx, ny, nz, dirs) - slack
                         halfn[i] = hn
             iso[i] = half
         if tail + 2 > icap:
@@ -854,7 +834,7 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
                 if NB[nend, p] + NB[nmid, p] > iso[i]:
                     continue  # settled by the distance bounds
                 if halfn[i] < np.inf:
-                    g = _separation(p, NJ[nend], sep, nvec[i, 0], nvec[i, 1], nvec[i, 2], dirs)
+                    g = _separation(p, NJ[nend], m, nvec[i, 0], nvec[i, 1], nvec[i, 2], dirs)
                     if g - slack + gmid[i] > halfn[i]:
                         continue  # settled along the direction
                 EP[ne] = p

@@ -248,9 +248,11 @@ class MotionCertifier:
         return verdict
 
     def _certify(self, qa: np.ndarray, qb: np.ndarray) -> bool:
-        """:meth:`check_motion` for ``qa`` before ``qb`` (in its order), not cached."""
-        if self._kernel is not None:
-            return self._certify_compiled(qa, qb)
+        """:meth:`check_motion` on the numpy path, ``qa`` before ``qb``, not cached.
+
+        (:meth:`check_motion` sends the edge to :meth:`_certify_compiled` when the
+        checker has kernels.)
+        """
         na, nb = self._endpoint(qa), self._endpoint(qb)
         if not (na.free and nb.free):
             return False
@@ -531,14 +533,9 @@ class MotionCertifier:
             m = 0.5 * m
             if self._local_ok:
                 m = np.minimum(m, self._local_motion(J, Q1 - Q0, item, pairs))
-            # interval k splits into 2k (Q0 -> Qm) and 2k + 1 (Qm -> Q1); the entries of
-            # one interval stay adjacent (pair_distances_batch places each body once)
-            Q0 = np.stack([Q0, Qm], axis=1).reshape(-1, Qm.shape[1])
-            Q1 = np.stack([Qm, Q1], axis=1).reshape(-1, Qm.shape[1])
-            item = np.concatenate([2 * item, 2 * item + 1])
-            pairs = np.concatenate([pairs, pairs])
-            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
-            m = np.concatenate([m, m])
+            # the entries of one interval stay adjacent (pair_distances_batch places
+            # each body once)
+            Q0, Q1, item, pairs, d0, d1, m = _halves(Q0, Qm, Q1, item, pairs, d0, dm, d1, m)
         return min(floor, best), best, arg
 
     def _clearance_nodes(self, P: np.ndarray) -> list[_Node]:
@@ -638,13 +635,7 @@ class MotionCertifier:
                 return False
             dm -= slack
             m = np.minimum(m, self._local_motion(J, Q1 - Q0, item, pairs))
-            # interval k splits into 2k (Q0 -> Qm) and 2k + 1 (Qm -> Q1)
-            Q0 = np.stack([Q0, Qm], axis=1).reshape(-1, Qm.shape[1])
-            Q1 = np.stack([Qm, Q1], axis=1).reshape(-1, Qm.shape[1])
-            item = np.concatenate([2 * item, 2 * item + 1])
-            pairs = np.concatenate([pairs, pairs])
-            d0, d1 = np.concatenate([d0, dm]), np.concatenate([dm, d1])
-            m = np.concatenate([m, m])
+            Q0, Q1, item, pairs, d0, d1, m = _halves(Q0, Qm, Q1, item, pairs, d0, dm, d1, m)
 
     def _local_motion(
         self, J: np.ndarray, D: np.ndarray, at: np.ndarray, pairs: np.ndarray
@@ -798,6 +789,25 @@ def reach_radii(robot, body_joint: np.ndarray, body_points, body_pad: np.ndarray
             tail += float(np.linalg.norm(t)) + stroke
             cur = par
     return R
+
+
+def _halves(Q0, Qm, Q1, item, pairs, d0, dm, d1, m) -> tuple:
+    """The (interval, pair) entries of a bisection level, each interval split in two.
+
+    Interval ``k`` (``Q0 -> Q1``, midpoint ``Qm``) becomes ``2k`` (``Q0 -> Qm``) and
+    ``2k + 1`` (``Qm -> Q1``); an entry keeps its pair and motion bound ``m`` (already
+    halved by the caller) and gets the end distances of its half (``dm`` at ``Qm``).
+    """
+    dof = Qm.shape[1]
+    return (
+        np.stack([Q0, Qm], axis=1).reshape(-1, dof),
+        np.stack([Qm, Q1], axis=1).reshape(-1, dof),
+        np.concatenate([2 * item, 2 * item + 1]),
+        np.concatenate([pairs, pairs]),
+        np.concatenate([d0, dm]),
+        np.concatenate([dm, d1]),
+        np.concatenate([m, m]),
+    )
 
 
 def _ancestors(robot, body_joint: np.ndarray) -> np.ndarray:
