@@ -288,3 +288,20 @@ def test_prismatic_joints_kinematics_and_edges(tmp_path):
             for t in np.linspace(0.0, 1.0, 120):
                 assert free(qa + t * (qb - qa))
     assert accepted > 5 and rejected > 2
+
+
+def test_a_borrowed_view_is_the_array_itself_in_compiled_code():
+    """``borrow`` (no reference counting) reads and writes the array it views."""
+
+    @numba_.jit
+    def scale_rows(a, k):
+        b = numba_.borrow(a)
+        for i in range(b.shape[0]):
+            for j in range(b.shape[1]):
+                b[i, j] *= k
+        return b.shape[0] * b.shape[1], b[-1, -1]
+
+    a = np.arange(12.0).reshape(3, 4)[:, 1:]  # a strided view
+    n, last = scale_rows(a, 2.0)
+    assert n == 9 and last == 22.0
+    assert np.array_equal(a, 2.0 * np.arange(12.0).reshape(3, 4)[:, 1:])

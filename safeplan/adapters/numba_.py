@@ -18,7 +18,7 @@ import os
 from collections.abc import Callable
 from typing import Any, TypeVar
 
-__all__ = ["available", "cached", "jit", "why_unavailable"]
+__all__ = ["available", "borrow", "cached", "jit", "why_unavailable"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -63,6 +63,55 @@ def jit(fn: F | None = None, *, inline: bool = False) -> Any:
         return compiled
 
     return wrap if fn is None else wrap(fn)
+
+
+def _borrow_python(a: Any) -> Any:
+    """Without numba there is no reference counting to skip: ``a`` itself."""
+    return a
+
+
+def _make_borrow() -> Any:
+    """The compiled ``borrow``: an array's view with no reference to its memory.
+
+    numba counts the references to every array's memory, with an atomic operation each
+    time an array is passed to a compiled function or a view of it is taken; a kernel
+    that passes a model of twenty arrays to a helper many times per edge spends a large
+    part of its time there. A borrowed view (a null memory-info pointer, which those
+    operations skip) costs nothing to pass.
+    """
+    if _numba is None:  # pragma: no cover
+        return _borrow_python
+    from numba.core import cgutils, types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def borrow_(typingctx: Any, arr: Any) -> Any:
+        if not isinstance(arr, types.Array):
+            return None
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            src = context.make_array(arr)(context, builder, value=args[0])
+            out = context.make_array(arr)(context, builder)
+            out.data = src.data
+            out.shape = src.shape
+            out.strides = src.strides
+            out.itemsize = src.itemsize
+            out.nitems = src.nitems
+            out.meminfo = cgutils.get_null_value(src.meminfo.type)
+            out.parent = cgutils.get_null_value(src.parent.type)
+            return out._getvalue()
+
+        return arr(arr), codegen
+
+    return borrow_
+
+
+#: ``borrow(a)`` in compiled code: a view of the array ``a`` (same data, shape and
+#: strides) that holds no reference to its memory, so that passing it on costs no
+#: reference counting. It is valid only while ``a``'s memory is alive: borrow only what
+#: outlives every use of the view, such as an entry point's arguments (which the
+#: Python caller holds for the whole call), and never return or keep a borrowed view.
+borrow = _make_borrow()
 
 
 def cached(fn: Any) -> bool:

@@ -51,7 +51,7 @@ import math
 
 import numpy as np
 
-from safeplan.adapters.numba_ import jit
+from safeplan.adapters.numba_ import borrow, jit
 from safeplan.tolerances import TOL
 
 __all__ = [
@@ -858,7 +858,10 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
 # ---------------------------------------------------------------------- entry points
 # Every array a kernel needs travels in two flat arrays (float64 and int64) with a
 # layout table each (rows: offset, three dimensions): passing a few arrays from Python
-# costs a few microseconds less per call than passing forty.
+# costs a few microseconds less per call than passing forty. Inside, the model's arrays
+# are borrowed views of those two (``borrow``: the Python caller holds the pack for the
+# whole call), so the helpers they are passed to count no references (a fifth of a
+# certified edge's time otherwise).
 
 #: Float arrays of a pack, in order (the certifier's four extra ones last).
 FLOAT_LAYOUT = (
@@ -893,19 +896,19 @@ def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 @jit(inline=True)
 def _a1(F, L, k):
     o = L[k, 0]
-    return F[o : o + L[k, 1]]
+    return borrow(F[o : o + L[k, 1]])
 
 
 @jit(inline=True)
 def _a2(F, L, k):
     o = L[k, 0]
-    return F[o : o + L[k, 1] * L[k, 2]].reshape((L[k, 1], L[k, 2]))
+    return borrow(F[o : o + L[k, 1] * L[k, 2]].reshape((L[k, 1], L[k, 2])))
 
 
 @jit(inline=True)
 def _a3(F, L, k):
     o = L[k, 0]
-    return F[o : o + L[k, 1] * L[k, 2] * L[k, 3]].reshape((L[k, 1], L[k, 2], L[k, 3]))
+    return borrow(F[o : o + L[k, 1] * L[k, 2] * L[k, 3]].reshape((L[k, 1], L[k, 2], L[k, 3])))
 
 
 @jit(inline=True)
@@ -927,6 +930,7 @@ def _kin(F, LF, N, LN):
 @jit
 def node_eval(q, F, LF, N, LN, slack, J, bound):
     """FK and broadphase bounds (minus ``slack``) at ``q`` into ``J`` and ``bound``."""
+    J, bound = borrow(J), borrow(bound)
     _node_eval(q, _model(F, LF, N, LN), _kin(F, LF, N, LN), slack, J, bound)
 
 
@@ -934,6 +938,8 @@ def node_eval(q, F, LF, N, LN, slack, J, bound):
 def node_free(J, F, LF, N, LN, slack, bound, exact, pairs, dirs):
     """:func:`_node_free` on a pack: -1 on a collision, else the GJK bounds computed."""
     need = np.full(pairs.shape[0], np.inf)
+    J, bound, exact, dirs = borrow(J), borrow(bound), borrow(exact), borrow(dirs)
+    pairs = borrow(pairs)
     return _node_free(J, _model(F, LF, N, LN), slack, bound, exact, pairs, need, dirs)
 
 
@@ -949,6 +955,7 @@ def pair_bounds(Jn, at, pairs, F, LF, N, LN, stop_at, out):
 
     Stops at the first bound ``<= stop_at``.
     """
+    Jn, at, pairs, out = borrow(Jn), borrow(at), borrow(pairs), borrow(out)
     return _pair_bounds(Jn, at, pairs, _model(F, LF, N, LN), stop_at, out)
 
 
@@ -967,6 +974,10 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, sta
     m = _model(F, LF, N, LN)
     kin = _kin(F, LF, N, LN)
     params = _a1(F, LF, 16)
+    # the caller holds every argument for the whole call: borrowed views of them are safe
+    dirs, stats = borrow(dirs), borrow(stats)
+    J0, b0, x0, f0 = borrow(J0), borrow(b0), borrow(x0), borrow(f0)
+    J1, b1, x1, f1 = borrow(J1), borrow(b1), borrow(x1), borrow(f1)
     slack = params[0]
     P = m[2].shape[0]
     for side in range(2):
