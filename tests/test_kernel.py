@@ -181,6 +181,55 @@ def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker)
     assert accepted > 10
 
 
+def test_pieces_of_a_certified_edge_are_free_without_a_check(demo_checker):
+    """An edge on a certified-free one (ends interpolated as OMPL does) is answered from
+    the remembered segments: no GJK bound, no midpoint, no end evaluated; it is free on
+    a dense FCL re-check. A piece pushed off the line by more than the tolerance, or
+    reaching past the certified edge, is checked again; the tolerance moves no pair by
+    more than a hundredth of the slack.
+    """
+    checker = demo_checker()
+    v, robot, mc = checker.validity, checker.robot, checker.motion
+    k = v.kernel
+    reach = mc.weights.sum(axis=1).max()
+    tol = mc._kpack[0][mc._kpack[1][16, 0] + 6]
+    assert 0.0 < tol * reach <= 0.01 * mc.settings.distance_slack_m * (1 + 1e-12)
+    rng = np.random.default_rng(11)
+
+    def evaluated(q) -> bool:  # the kernel evaluated this edge end (state -1: not yet)
+        return int(mc._kcache[q.tobytes()][3][0]) != -1
+
+    edges = []
+    while len(edges) < 4:
+        qa = rng.uniform(robot.lower, robot.upper)
+        qb = np.clip(qa + rng.normal(size=robot.dof) * 0.5, robot.lower, robot.upper)
+        if checker.is_valid_trusted(qa) and checker.check_motion_trusted(qa, qb):
+            edges.append((qa, qb))
+    for qa, qb in edges:
+        for _ in range(10):
+            s, t = np.sort(rng.uniform(0.0, 1.0, 2))
+            c, d = qa + s * (qb - qa), qa + t * (qb - qa)
+            before = mc.kernel_stats.copy()
+            assert checker.check_motion_trusted(d, c)
+            assert np.array_equal(mc.kernel_stats, before), "the piece was checked again"
+            assert not evaluated(c) and not evaluated(d)
+            v.kernel = None
+            try:
+                for u in np.linspace(0.0, 1.0, 60):
+                    assert v.is_valid(c + u * (d - c))
+            finally:
+                v.kernel = k
+        # off the line by 1e-7 rad in one joint, and past the far end: not from memory
+        c = qa + 0.3 * (qb - qa)
+        c[rng.integers(robot.dof)] += 1e-7
+        beyond = qa + 1.2 * (qb - qa)
+        for a, b in ((c, qa + 0.6 * (qb - qa)), (qa + 0.5 * (qb - qa), beyond)):
+            if robot.limit_violation(b) is not None:
+                continue
+            checker.check_motion_trusted(a, b)
+            assert evaluated(a) and evaluated(b)
+
+
 RAIL_URDF = """<?xml version="1.0"?>
 <robot name="rail">
   <link name="base"><collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision></link>

@@ -959,8 +959,144 @@ def pair_bounds(Jn, at, pairs, F, LF, N, LN, stop_at, out):
     return _pair_bounds(Jn, at, pairs, _model(F, LF, N, LN), stop_at, out)
 
 
+#: remembered free segments per bucket of the table (a segment's bucket: its line)
+SEGMENT_WAYS = 4
+
+
+@jit(inline=True)
+def _line_key(q0, q1):
+    """A hash of the direction of ``q0 -> q1`` (up to sign), or -1 for a point.
+
+    The unit direction, its largest component made positive, rounded to 1e-6 per
+    joint: a piece of a segment has the same key unless rounding lands next to a
+    rounding boundary (then it is only not found).
+    """
+    dof = q0.shape[0]
+    nn = 0.0
+    big = 0.0
+    sign = 1.0
+    for j in range(dof):
+        u = q1[j] - q0[j]
+        nn += u * u
+        if abs(u) > big:
+            big = abs(u)
+            sign = 1.0 if u > 0.0 else -1.0
+    if nn == 0.0:
+        return -1
+    inv = 1e6 * sign / math.sqrt(nn)
+    h = 1469598103934665603
+    for j in range(dof):
+        h = (h ^ math.floor((q1[j] - q0[j]) * inv + 0.5)) * 1099511628211
+    return h & 0x7FFFFFFFFFFFFFFF
+
+
+@jit(inline=True)
+def _on_free_segment(q0, q1, R, Rk, tol):
+    """True when ``q0 -> q1`` lies on a remembered certified-free segment, within ``tol``.
+
+    ``R`` holds the segments (rows: box low, box high, start ``a``, direction ``u``,
+    ``u . u``), ``Rk`` their line keys (then each bucket's next row): see
+    :func:`_remember`; only the segments of the query's bucket with its key are
+    tried. Both ends must lie within ``tol / 2`` (per joint, rounding included) of
+    points of one segment; every configuration of ``q0 -> q1`` is then within
+    ``tol`` of a configuration of that segment (the same combination of the two
+    nearby points).
+    """
+    rows = R.shape[0]
+    if rows == 0:
+        return False
+    key = _line_key(q0, q1)
+    if key < 0:
+        return False
+    dof = q0.shape[0]
+    h = 0.5 * tol
+    first = (key % (rows // SEGMENT_WAYS)) * SEGMENT_WAYS
+    for i in range(first, first + SEGMENT_WAYS):
+        if Rk[i] != key:
+            continue
+        inside = True
+        for j in range(dof):
+            lo, hi = R[i, j] - h, R[i, dof + j] + h
+            if q0[j] < lo or q0[j] > hi or q1[j] < lo or q1[j] > hi:
+                inside = False
+                break
+        if not inside:
+            continue
+        on = True
+        for side in range(2):
+            x = q0 if side == 0 else q1
+            s = 0.0
+            for j in range(dof):
+                s += (x[j] - R[i, 2 * dof + j]) * R[i, 3 * dof + j]
+            s = min(max(s / R[i, 4 * dof], 0.0), 1.0)
+            for j in range(dof):
+                if abs(R[i, 2 * dof + j] + s * R[i, 3 * dof + j] - x[j]) > h:
+                    on = False
+                    break
+            if not on:
+                break
+        if on:
+            return True
+    return False
+
+
+@jit(inline=True)
+def _remember(q0, q1, R, Rk):
+    """Keep the certified-free segment ``q0 -> q1`` in its bucket (oldest replaced)."""
+    rows = R.shape[0]
+    key = _line_key(q0, q1)
+    if rows == 0 or key < 0:
+        return
+    dof = q0.shape[0]
+    bucket = key % (rows // SEGMENT_WAYS)
+    i = bucket * SEGMENT_WAYS + Rk[rows + bucket]
+    Rk[rows + bucket] = (Rk[rows + bucket] + 1) % SEGMENT_WAYS
+    uu = 0.0
+    for j in range(dof):
+        R[i, j] = min(q0[j], q1[j])
+        R[i, dof + j] = max(q0[j], q1[j])
+        R[i, 2 * dof + j] = q0[j]
+        u = q1[j] - q0[j]
+        R[i, 3 * dof + j] = u
+        uu += u * u
+    R[i, 4 * dof] = uu
+    Rk[i] = key
+
+
 @jit
-def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, stats):
+def _end_eval(q, m, kin, slack, J, b, x, dirs, stats):
+    """Evaluate an edge end into ``J``, ``b``, ``x``: 1 when it is free, 0 when not.
+
+    The sign first, as a state check finds it (each search may stop once its pair is
+    clear), so that an end in collision costs no more than a state check; then, on a
+    free end, exact bounds for the pairs whose search stopped early (every edge from
+    this end uses them).
+    """
+    P = b.shape[0]
+    _node_eval(q, m, kin, slack, J, b)
+    x[:] = False
+    near = np.empty(P, dtype=np.int64)
+    n = 0
+    for p in range(P):
+        if b[p] <= 0.0:
+            near[n] = p
+            n += 1
+            dirs[p, 0] = dirs[p, 1] = dirs[p, 2] = 0.0
+    found = _node_free(J, m, slack, b, x, near[:n], np.zeros(n), dirs)
+    if found < 0:
+        return 0
+    stats[0] += found
+    for i in range(n):
+        p = near[i]
+        if not x[p]:
+            b[p] = pair_lower_bound(p, J, m, dirs, np.inf) - slack
+            x[p] = True
+            stats[0] += 1
+    return 1
+
+
+@jit
+def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, stats, R, Rk):
     """The certified check of ``q0 -> q1`` on a certifier's pack (its W, G, H, params, ...).
 
     An end whose state ``f*[0]`` is -1 (not evaluated yet) is evaluated first into its
@@ -968,8 +1104,11 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, sta
     becomes 1 (free) or 0 (in collision): the caller keeps them for the next edges from
     that end. ``dirs`` ((P, 5)) is the GJK search state of every pair (see
     :func:`pair_lower_bound`), kept from edge to edge: neighbouring edges start each
-    pair's search where the last one ended (any start gives a valid bound). Returns
-    ``(verdict, evaluations)``.
+    pair's search where the last one ended (any start gives a valid bound). ``R``,
+    ``Rk``: the table of certified-free segments (:func:`_remember`): an edge within
+    ``params[6]`` rad per joint of one of them is free without a check (see
+    :class:`.motion.CertificationSettings`), and an edge certified here joins them.
+    Returns ``(verdict, evaluations)``.
     """
     m = _model(F, LF, N, LN)
     kin = _kin(F, LF, N, LN)
@@ -978,23 +1117,24 @@ def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, sta
     dirs, stats = borrow(dirs), borrow(stats)
     J0, b0, x0, f0 = borrow(J0), borrow(b0), borrow(x0), borrow(f0)
     J1, b1, x1, f1 = borrow(J1), borrow(b1), borrow(x1), borrow(f1)
+    R, Rk = borrow(R), borrow(Rk)
     slack = params[0]
-    P = m[2].shape[0]
+    if _on_free_segment(q0, q1, R, Rk, params[6]):
+        return True, 0
     for side in range(2):
         q, J, b, x, f = (q0, J0, b0, x0, f0) if side == 0 else (q1, J1, b1, x1, f1)
         if f[0] < 0:
-            _node_eval(q, m, kin, slack, J, b)
-            x[:] = False
-            found = _node_free(J, m, slack, b, x, np.arange(P), np.full(P, np.inf), dirs)
-            f[0] = 1 if found >= 0 else 0
-            stats[0] += max(found, 0)
-    if f0[0] == 0 or f1[0] == 0:
-        return False, 0
+            f[0] = _end_eval(q, m, kin, slack, J, b, x, dirs, stats)
+        if f[0] == 0:
+            return False, 0
     loc = (_a2(F, LF, 12), _a2(N, LN, 13), _a3(F, LF, 13), _a3(F, LF, 14))
-    return _certify_edge(
+    ok, evaluations = _certify_edge(
         q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc,
         _a2(F, LF, 15), _a1(N, LN, 14), params, dirs, stats,
     )  # fmt: skip
+    if ok:
+        _remember(q0, q1, R, Rk)
+    return ok, evaluations
 
 
 def compiled() -> bool:

@@ -112,6 +112,12 @@ class CertificationSettings:
             its two ends alone, so a repeated edge costs one dictionary lookup.
         clearance_tol_m: width to which :meth:`MotionCertifier.min_clearance` brackets
             the smallest distance along a segment (a path's ``min_clearance_m``).
+        free_segments: certified-free edges the compiled path remembers (0: none). An
+            edge that lies on one of them is free without a check (OMPL's simplifier
+            asks for pieces of edges it has already had certified). "On" allows a
+            deviation per joint small enough that no body moves by more than a
+            hundredth of ``distance_slack_m`` (rounding in the interpolated ends), so
+            every pair keeps a distance above 0.99 ``distance_slack_m`` there.
     """
 
     distance_slack_m: float = 1e-9
@@ -120,6 +126,7 @@ class CertificationSettings:
     cache_size: int = 256
     verdict_cache_size: int = 4096
     clearance_tol_m: float = 1e-5
+    free_segments: int = 4096
 
 
 class _Node:
@@ -207,11 +214,23 @@ class MotionCertifier:
             s = self.settings
             params = [s.distance_slack_m, s.min_motion_m, float(s.max_evaluations)]
             params += [float(_KERNEL_FEW_PAIRS), np.inf, 1.0 if self._local_ok else 0.0]
+            # deviation (rad per joint) from a remembered free segment that moves no
+            # pair by more than a hundredth of the slack: W @ |dq| bounds the motion
+            reach = float(W.sum(axis=1).max()) if W.size else 0.0
+            params += [0.01 * s.distance_slack_m / reach if reach > 0.0 else 0.0]
             extra = {"G": G, "H": H, "W": W.T, "params": np.array(params), "anc": anc}
             self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
             self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
             self._kdirs = np.zeros((validity.n_pairs, 5))  # GJK search state per pair
             self._kcertify = kernel.certify_edge
+            # remembered certified-free segments (rows: box, start, direction, squared
+            # length), in buckets of kernel.SEGMENT_WAYS by line; their keys (-1: none)
+            # and each bucket's next row
+            ways = kernel.SEGMENT_WAYS
+            rows = max(int(s.free_segments), 0) // ways * ways
+            self._kseg = np.zeros((rows, 4 * robot.dof + 1))
+            self._kseg_keys = np.full(rows + rows // ways, -1, dtype=np.int64)
+            self._kseg_keys[rows:] = 0
         #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
         self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
@@ -341,7 +360,8 @@ class MotionCertifier:
         eb = self._compiled_end(qb, kb)
         F, LF, N, LN = self._kpack
         ok, n = self._kcertify(
-            qa, *ea, qb, *eb, F, LF, N, LN, self._kdirs, self.kernel_stats
+            qa, *ea, qb, *eb, F, LF, N, LN, self._kdirs, self.kernel_stats,
+            self._kseg, self._kseg_keys,
         )  # fmt: skip
         self.evaluations += int(n)
         return bool(ok)
