@@ -197,7 +197,7 @@ def test_pieces_of_a_certified_edge_are_free_without_a_check(demo_checker):
     rng = np.random.default_rng(11)
 
     def evaluated(q) -> bool:  # the kernel evaluated this edge end (state -1: not yet)
-        return int(mc._kcache[q.tobytes()][3][0]) != -1
+        return mc._kcache[q.tobytes()][-1] != -1.0
 
     edges = []
     while len(edges) < 4:

@@ -59,12 +59,14 @@ __all__ = [
     "INT_LAYOUT",
     "certify_edge",
     "compiled",
+    "end_size",
     "forward_kinematics",
     "gjk_lower_bound",
     "is_free",
     "node_eval",
     "node_free",
     "pack",
+    "packed",
     "pair_bounds",
     "pair_lower_bound",
 ]
@@ -647,8 +649,11 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
     NJ = np.empty((cap, dof + 1, 4, 4))
     NB = np.empty((cap, P))
     NX = np.zeros((cap, P), dtype=np.bool_)
-    NQ[0], NJ[0], NB[0], NX[0] = q0, J0, b0, x0
-    NQ[1], NJ[1], NB[1], NX[1] = q1, J1, b1, x1
+    NQ[0], NJ[0], NB[0] = q0, J0, b0
+    NQ[1], NJ[1], NB[1] = q1, J1, b1
+    for p in range(P):  # the ends' exact flags are stored as 0.0 / 1.0
+        NX[0, p] = x0[p] != 0.0
+        NX[1, p] = x1[p] != 0.0
     nodes = 2
     # open entries (pair, motion bound) of every interval, in one pool
     D = q1 - q0
@@ -849,9 +854,10 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
                 tail += 1
     # keep what was learnt at the ends
     b0[:] = NB[0]
-    x0[:] = NX[0]
     b1[:] = NB[1]
-    x1[:] = NX[1]
+    for p in range(P):
+        x0[p] = 1.0 if NX[0, p] else 0.0
+        x1[p] = 1.0 if NX[1, p] else 0.0
     return ok, evaluations
 
 
@@ -863,15 +869,18 @@ def _certify_edge(q0, J0, b0, x0, q1, J1, b1, x1, m, kin, loc, WT, static, param
 # whole call), so the helpers they are passed to count no references (a fifth of a
 # certified edge's time otherwise).
 
-#: Float arrays of a pack, in order (the certifier's four extra ones last).
+#: Float arrays of a pack, in order (the certifier's extra ones last: its model, then its
+#: state: the GJK search state per pair and the remembered free segments).
 FLOAT_LAYOUT = (
     "centre", "rho", "obb_o", "obb_R", "obb_h", "verts", "pad", "overts", "ocentre",
-    "radius", "base", "T_pj", "axes", "G", "H", "W", "params",
+    "radius", "base", "T_pj", "axes", "G", "H", "W", "params", "dirs", "seg",
 )  # fmt: skip
-#: Integer (and boolean) arrays of a pack, in order.
+#: Integer (and boolean) arrays of a pack, in order (the certifier's last: its counters
+#: and the segments' keys).
 INT_LAYOUT = (
     "body_joint", "pair_a", "pair_b", "voff", "ooff", "vadj_off", "vadj", "vclimb",
-    "oadj_off", "oadj", "oclimb", "parent", "prismatic", "anc", "static",
+    "oadj_off", "oadj", "oclimb", "parent", "prismatic", "anc", "static", "stats",
+    "seg_keys",
 )  # fmt: skip
 
 
@@ -891,6 +900,17 @@ def pack(arrays: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             offset += a.size
         out += [np.concatenate(parts) if parts else np.zeros(0, dtype=dtype), layout]
     return out[0], out[1], out[2], out[3]
+
+
+def packed(pack: tuple, name: str) -> np.ndarray:
+    """The array ``name`` of a pack, flat, as a view (writes reach the kernels, theirs it)."""
+    F, LF, N, LN = pack
+    if name in FLOAT_LAYOUT:
+        A, L, k = F, LF, FLOAT_LAYOUT.index(name)
+    else:
+        A, L, k = N, LN, INT_LAYOUT.index(name)
+    o, d0, d1, d2 = (int(v) for v in L[k])
+    return A[o : o + d0 * d1 * d2]
 
 
 @jit(inline=True)
@@ -1095,29 +1115,48 @@ def _end_eval(q, m, kin, slack, J, b, x, dirs, stats):
     return 1
 
 
+def end_size(dof: int, n_pairs: int) -> int:
+    """Length of an edge end's buffer for :func:`certify_edge` (see :func:`_end_views`)."""
+    return 16 * (dof + 1) + 2 * n_pairs + 1
+
+
+@jit(inline=True)
+def _end_views(E, dof, P):
+    """An edge end's buffer as (placements, bounds, exact flags as 0.0 / 1.0, state).
+
+    One array per end (:func:`end_size`): each array argument costs the call from
+    Python about 0.13 us, so an end travels as one, not four.
+    """
+    n = 16 * (dof + 1)
+    J = E[:n].reshape((dof + 1, 4, 4))
+    return J, E[n : n + P], E[n + P : n + 2 * P], E[n + 2 * P : n + 2 * P + 1]
+
+
 @jit
-def certify_edge(q0, J0, b0, x0, f0, q1, J1, b1, x1, f1, F, LF, N, LN, dirs, stats, R, Rk):
+def certify_edge(q0, E0, q1, E1, F, LF, N, LN):
     """The certified check of ``q0 -> q1`` on a certifier's pack (its W, G, H, params, ...).
 
-    An end whose state ``f*[0]`` is -1 (not evaluated yet) is evaluated first into its
-    buffers ``J*``, ``b*`` (bounds minus slack), ``x*`` (exact flags), and ``f*[0]``
-    becomes 1 (free) or 0 (in collision): the caller keeps them for the next edges from
-    that end. ``dirs`` ((P, 5)) is the GJK search state of every pair (see
-    :func:`pair_lower_bound`), kept from edge to edge: neighbouring edges start each
-    pair's search where the last one ended (any start gives a valid bound). ``R``,
-    ``Rk``: the table of certified-free segments (:func:`_remember`): an edge within
-    ``params[6]`` rad per joint of one of them is free without a check (see
-    :class:`.motion.CertificationSettings`), and an edge certified here joins them.
-    Returns ``(verdict, evaluations)``.
+    ``E0``, ``E1``: the ends' buffers (:func:`_end_views`: placements ``J``, bounds
+    minus slack ``b``, exact flags ``x``, state ``f``). An end whose state is -1 (not
+    evaluated yet) is evaluated first into its buffer, and its state becomes 1 (free) or
+    0 (in collision): the caller keeps the buffer for the next edges from that end.
+    The pack also holds the certifier's state, updated here: ``dirs`` ((P, 5)), the GJK
+    search state of every pair (see :func:`pair_lower_bound`), kept from edge to edge
+    (neighbouring edges start each pair's search where the last one ended; any start
+    gives a valid bound); ``seg`` and ``seg_keys``, the table of certified-free
+    segments (:func:`_remember`: an edge within ``params[6]`` rad per joint of one of
+    them is free without a check, see :class:`.motion.CertificationSettings`, and an
+    edge certified here joins them); ``stats``, the counters (GJK bounds, midpoints,
+    intervals). Returns ``(verdict, evaluations)``.
     """
     m = _model(F, LF, N, LN)
     kin = _kin(F, LF, N, LN)
     params = _a1(F, LF, 16)
     # the caller holds every argument for the whole call: borrowed views of them are safe
-    dirs, stats = borrow(dirs), borrow(stats)
-    J0, b0, x0, f0 = borrow(J0), borrow(b0), borrow(x0), borrow(f0)
-    J1, b1, x1, f1 = borrow(J1), borrow(b1), borrow(x1), borrow(f1)
-    R, Rk = borrow(R), borrow(Rk)
+    dirs, R = _a2(F, LF, 17), _a2(F, LF, 18)
+    stats, Rk = _a1(N, LN, 15), _a1(N, LN, 16)
+    J0, b0, x0, f0 = _end_views(borrow(E0), q0.shape[0], m[2].shape[0])
+    J1, b1, x1, f1 = _end_views(borrow(E1), q0.shape[0], m[2].shape[0])
     slack = params[0]
     if _on_free_segment(q0, q1, R, Rk, params[6]):
         return True, 0

@@ -218,21 +218,30 @@ class MotionCertifier:
             # pair by more than a hundredth of the slack: W @ |dq| bounds the motion
             reach = float(W.sum(axis=1).max()) if W.size else 0.0
             params += [0.01 * s.distance_slack_m / reach if reach > 0.0 else 0.0]
-            extra = {"G": G, "H": H, "W": W.T, "params": np.array(params), "anc": anc}
-            self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
-            self._kcache: OrderedDict[bytes, tuple] = OrderedDict()
-            self._kdirs = np.zeros((validity.n_pairs, 5))  # GJK search state per pair
-            self._kcertify = kernel.certify_edge
             # remembered certified-free segments (rows: box, start, direction, squared
             # length), in buckets of kernel.SEGMENT_WAYS by line; their keys (-1: none)
             # and each bucket's next row
             ways = kernel.SEGMENT_WAYS
             rows = max(int(s.free_segments), 0) // ways * ways
-            self._kseg = np.zeros((rows, 4 * robot.dof + 1))
-            self._kseg_keys = np.full(rows + rows // ways, -1, dtype=np.int64)
-            self._kseg_keys[rows:] = 0
-        #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
-        self.kernel_stats = np.zeros(3, dtype=np.int64)
+            keys = np.full(rows + rows // ways, -1, dtype=np.int64)
+            keys[rows:] = 0
+            extra = {"G": G, "H": H, "W": W.T, "params": np.array(params), "anc": anc}
+            # the kernel's state travels in the pack too (each array argument costs a
+            # call from Python about 0.13 us): the GJK search state per pair, the
+            # segments, the counters
+            extra |= {
+                "dirs": np.zeros((validity.n_pairs, 5)),
+                "seg": np.zeros((rows, 4 * robot.dof + 1)),
+            }
+            extra |= {"stats": np.zeros(3, dtype=np.int64), "seg_keys": keys}
+            self._kpack = kernel.pack({**self._kernel.arrays, **extra, "static": static})
+            self._kcache: OrderedDict[bytes, np.ndarray] = OrderedDict()
+            self._kend_size = kernel.end_size(robot.dof, validity.n_pairs)
+            self._kcertify = kernel.certify_edge
+            #: compiled path: GJK bounds, midpoints and intervals so far (for benchmarks)
+            self.kernel_stats = kernel.packed(self._kpack, "stats")
+        else:
+            self.kernel_stats = np.zeros(3, dtype=np.int64)
         self.motion_checks = 0
         self.evaluations = 0
         if self._kernel is not None:
@@ -359,10 +368,7 @@ class MotionCertifier:
         ea = self._compiled_end(qa, ka)
         eb = self._compiled_end(qb, kb)
         F, LF, N, LN = self._kpack
-        ok, n = self._kcertify(
-            qa, *ea, qb, *eb, F, LF, N, LN, self._kdirs, self.kernel_stats,
-            self._kseg, self._kseg_keys,
-        )  # fmt: skip
+        ok, n = self._kcertify(qa, ea, qb, eb, F, LF, N, LN)
         self.evaluations += int(n)
         return bool(ok)
 
@@ -389,11 +395,12 @@ class MotionCertifier:
         self.kernel_stats[:] = 0
         _WARM = True
 
-    def _compiled_end(self, q: np.ndarray, key: bytes | None = None) -> tuple:
-        """An edge end's buffers for the kernel (placements, bounds, exact flags, state).
+    def _compiled_end(self, q: np.ndarray, key: bytes | None = None) -> np.ndarray:
+        """An edge end's buffer for the kernel (placements, bounds, exact flags, state).
 
         Cached by configuration: planners test many edges from the same tree node. A new
-        end's state is -1 until :func:`.kernel.certify_edge` has evaluated it.
+        end's state (its last entry, see :func:`.kernel.end_size`) is -1 until
+        :func:`.kernel.certify_edge` has evaluated it.
         """
         if key is None:
             key = q.tobytes()
@@ -402,13 +409,8 @@ class MotionCertifier:
         if end is not None:
             cache.move_to_end(key)
             return end
-        n = self.validity.n_pairs
-        end = (
-            np.empty((q.shape[0] + 1, 4, 4)),
-            np.empty(n),
-            np.zeros(n, dtype=np.bool_),
-            np.full(1, -1, dtype=np.int64),
-        )
+        end = np.zeros(self._kend_size)
+        end[-1] = -1.0
         cache[key] = end
         if len(cache) > self.settings.cache_size:
             cache.popitem(last=False)
