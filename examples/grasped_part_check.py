@@ -23,7 +23,7 @@ doc = {"space": "se3", "object": {"box": {"size": size}}, "features": features}
 
 scenario = scenario_from_dict(doc, Path("."))
 bounds = compute_pose_bounds(scenario)
-print("nominal position [mm]:", np.round(bounds.nominal.position * 1000, 2))
+print("nominal position [mm]:", ", ".join(f"{v:.2f}" for v in bounds.nominal.position * 1000))
 print(
     "extents (deviation) dx dy dz [mm]:",
     np.round(bounds.deviation_extents()[:3] * 1000, 2).tolist(),

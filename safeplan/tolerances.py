@@ -43,6 +43,8 @@ class Tolerances:
             temporaries stay at a few MB whatever the number of rows, and the numbers
             are those of the unblocked pass (``pose.polytope.row_blocks``).
         rotation: deviation of ``R^T R`` from identity accepted in a given rotation matrix.
+        world_frame: deviation from the identity (entries, m and unitless) up to which a
+            robot frame fixed to the world counts as the world frame itself.
         enclosure_round: relative pad for floating-point rounding of the guaranteed walls.
         enclosure_floor: smallest relative trust-region half-width.
         enclosure_iters: iteration cap of the trust-region search.
@@ -205,6 +207,7 @@ class Tolerances:
     kernel_gjk_gap: float = 1e-6
     row_block: int = 16384
     rotation: float = 1e-6
+    world_frame: float = 1e-9
     enclosure_round: float = 1e-12
     enclosure_floor: float = 1e-12
     enclosure_iters: int = 30

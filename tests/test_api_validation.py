@@ -57,3 +57,28 @@ def test_check_clearance_names_a_bad_scene_or_transform(model):
 def test_safety_checker_names_a_bad_robot():
     with pytest.raises(InvalidInputError, match=r"SafetyChecker\(robot\).*NoneType"):
         SafetyChecker(None)
+
+
+@pytest.mark.parametrize("method", ["vertices", "lp", "auto"])
+@pytest.mark.parametrize(
+    ("C", "match"),
+    [
+        ([[np.nan, 0, 0, 0, 0, 0]], "direction 0 is not finite"),
+        ([[1, 0, 0, 0, 0, 0], [np.inf, 0, 0, 0, 0, 0]], "direction 1 is not finite"),
+        ([[1, 0, 0]], r"must be \(k, 6\)"),
+        ([["x", 0, 0, 0, 0, 0]], "must be numbers"),
+    ],
+)
+def test_polytope_support_refuses_bad_directions(model, method, C, match):
+    _, pb = model
+    with pytest.raises(InvalidInputError, match=match):
+        pb.polytope.support(C, method=method)
+
+
+def test_nominal_support_refuses_bad_directions(model):
+    m, _ = model
+    with pytest.raises(InvalidInputError, match="direction 0 is not finite"):
+        m.nominal_support([[np.nan, 0, 1]])
+    with pytest.raises(InvalidInputError, match=r"\(3,\) or \(k, 3\)"):
+        m.nominal_support([[1, 0]])
+    assert np.isfinite(m.nominal_support([0.0, 0.0, 1.0])).all()

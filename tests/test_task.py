@@ -175,3 +175,31 @@ def test_with_joint_limits_checks_its_input_from_the_api(demo_dir):
     with pytest.raises(InvalidInputError, match="must be finite"):
         robot.with_joint_limits({name: [float("nan"), 0.5]})
     assert robot.with_joint_limits({}) is robot
+
+
+@pytest.mark.parametrize("frame", ["tool0", "wrist_2_link"])
+def test_a_scene_in_a_moving_robot_frame_is_refused(demo_dir, frame):
+    """A scene whose frame is a moving link would be read as world coordinates: refused."""
+    scene = yaml.safe_load((demo_dir / "scene.yaml").read_text())
+    scene["frame"] = frame
+    (demo_dir / "scene.yaml").write_text(yaml.safe_dump(scene))
+    with pytest.raises(InvalidInputError, match=f'scene.*frame "{frame}" is a link of robot'):
+        load_task(demo_dir / "task.yaml")
+
+
+@pytest.mark.parametrize("frame", ["world", "base_link", "map"])
+def test_a_scene_in_the_world_frame_or_the_root_link_is_taken(demo_dir, frame):
+    scene = yaml.safe_load((demo_dir / "scene.yaml").read_text())
+    scene["frame"] = frame
+    (demo_dir / "scene.yaml").write_text(yaml.safe_dump(scene))
+    assert load_task(demo_dir / "task.yaml").scene.frame == frame
+
+
+def test_the_checker_refuses_a_scene_in_a_moving_frame(demo_dir):
+    from dataclasses import replace
+
+    from safeplan.planning import SafetyChecker
+
+    task = load_task(demo_dir / "task.yaml")
+    with pytest.raises(InvalidInputError, match='frame "tool0" is a link'):
+        SafetyChecker(task.robot, replace(task.scene, frame="tool0"))

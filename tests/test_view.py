@@ -221,6 +221,11 @@ def test_bad_inputs_exit_2(tmp_path, capsys):
     bad.write_text(json.dumps({"joint_names": names, "path": [[0.0] * 5]}))
     assert main(["view", task, "--plan", str(bad), "--html", out]) == 2
     assert 'field "path[0]"' in capsys.readouterr().err
+    # checked as a task's start: joint values in range, and within the robot's limits
+    for q0, says in ((5000.0, "path[1]"), (9.0, "outside its limits")):
+        bad.write_text(json.dumps({"joint_names": names, "path": [[0.0] * 6, [q0] + [0.0] * 5]}))
+        assert main(["view", task, "--plan", str(bad), "--html", out]) == 2
+        assert says in capsys.readouterr().err
     assert main(["view", task, "--scene", str(DEMO_SCENE), "--html", out]) == 2
     assert "--scene is for a scenario" in capsys.readouterr().err
     assert main(["view", str(DEMO_SCENARIO), "--scene", str(DEMO_SCENE), "--html", out]) == 2

@@ -66,7 +66,7 @@ def read_plan(path: str, robot) -> tuple[np.ndarray, Mapping]:
         InvalidInputError: not a plan file, other joints than the robot's, a bad path.
     """
     from safeplan.io.files import read_document
-    from safeplan.io.values import read_mapping
+    from safeplan.io.values import JOINT_VALUE, read_mapping, read_vector
 
     doc = read_mapping(read_document(path), path, "a plan file (safeplan plan --json-out)")
     for key in ("joint_names", "path"):
@@ -88,8 +88,19 @@ def read_plan(path: str, robot) -> tuple[np.ndarray, Mapping]:
                 f'{path}, field "path"',
             )
         raise InvalidInputError("expected a list of configurations", f'{path}, field "path"')
-    P = np.array([robot.configuration(q, f'{path}, field "path[{i}]"') for i, q in enumerate(raw)])
-    return P, doc
+    rows = []
+    for i, q in enumerate(raw):
+        where = f'{path}, field "path[{i}]"'
+        # as a task's start: numbers within the joint-value range, the robot's joint
+        # count, and (a path of this robot) within its joint limits
+        q = robot.configuration(
+            read_vector(q, None, where, JOINT_VALUE, what="joint values"), where
+        )
+        why = robot.limit_violation(q)
+        if why is not None:
+            raise InvalidInputError(f"{why}: not a path of this robot", where)
+        rows.append(q)
+    return np.array(rows), doc
 
 
 def _is_task(path: str) -> bool:

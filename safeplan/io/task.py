@@ -527,6 +527,9 @@ def task_from_dict(doc, base_dir: str | Path = ".", source: str = "") -> Task:
             scene = load_scene(_resolve(base, doc["scene"], 'field "scene"'), with_robot=True)
         # link padding and scale, allowed collisions, attached objects of a MoveIt scene
         robot = robot.with_scene(scene.robot_content)
+        why = robot.world_frame_conflict(scene.frame)
+        if why is not None:
+            raise InvalidInputError(why, where='field "scene"')
     if doc.get("joint_limits") is not None:
         robot = robot.with_joint_limits(_joint_limits(doc["joint_limits"]))
     grasp = _grasp(doc["grasp"], base, robot) if doc.get("grasp") is not None else None

@@ -366,8 +366,25 @@ class MarginModel:
 
     # ------------------------------------------------------------------ queries
     def nominal_support(self, directions: ArrayLike) -> np.ndarray:
-        """(k,) support of the object at the nominal pose, relative to its position."""
-        D = np.atleast_2d(np.asarray(directions, dtype=float))
+        """(k,) support of the object at the nominal pose, relative to its position.
+
+        Raises:
+            InvalidInputError: directions not (3,) or (k, 3), or not finite.
+        """
+        try:
+            D = np.atleast_2d(np.asarray(directions, dtype=float))
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise InvalidInputError("directions must be numbers", "nominal_support") from exc
+        if D.ndim != 2 or D.shape[1] != 3:
+            raise InvalidInputError(
+                f"directions must be (3,) or (k, 3), got shape {D.shape}", "nominal_support"
+            )
+        finite = np.all(np.isfinite(D), axis=1)
+        if not np.all(finite):
+            k = int(np.argmin(finite))
+            raise InvalidInputError(
+                f"direction {k} is not finite: {D[k].tolist()}", "nominal_support"
+            )
         return np.atleast_1d(self.shape.support(D @ self.R_nominal))
 
     def linear(self, directions: ArrayLike) -> np.ndarray:

@@ -95,6 +95,10 @@ class SafetyChecker:
                 f"expected an AttachedObject or None, got {type(attached).__name__}",
                 "SafetyChecker(attached)",
             )
+        frame = getattr(obstacles, "frame", None)
+        why = robot.world_frame_conflict(frame) if isinstance(frame, str) else None
+        if why is not None:
+            raise InvalidInputError(why, "SafetyChecker(obstacles)")
         self.robot = robot
         self.validity = ValidityChecker(robot, obstacles, attached)
         self.motion = MotionCertifier(self.validity, settings)

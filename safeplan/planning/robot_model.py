@@ -171,6 +171,41 @@ class RobotModel:
                 where="link",
             ) from None
 
+    def world_frame_conflict(self, name: str) -> str | None:
+        """Why data given in frame ``name`` cannot be read as the robot's world frame, or None.
+
+        The robot's world frame is where its root link sits. A name that is not one of
+        the robot's frames is taken as that world frame (a scene's ``world``, ``map``);
+        a robot frame qualifies only when it is fixed to the world and placed at its
+        origin (the root link). A frame on a moving link, or fixed at an offset, would
+        put every obstacle in the wrong place.
+        """
+        info = self._frames.get(name)
+        if info is None:
+            return None
+        if info.joint != 0:
+            return (
+                f'frame "{name}" is a link of robot {self.name!r} that moves with its joints, '
+                "not a fixed world frame: give the scene in the robot's world frame (the "
+                f'frame of its root link "{self.link_names[0]}", or e.g. "world")'
+            )
+        if not np.allclose(info.T_joint_frame, np.eye(4), rtol=0.0, atol=TOL.world_frame):
+            t = np.round(info.T_joint_frame[:3, 3], 6).tolist()
+            return (
+                f'frame "{name}" of robot {self.name!r} is fixed at an offset from its world '
+                f"frame (translation {t} m"
+                + (
+                    ""
+                    if np.allclose(
+                        info.T_joint_frame[:3, :3], np.eye(3), rtol=0.0, atol=TOL.world_frame
+                    )
+                    else ", rotated"
+                )
+                + "): give the scene in the robot's world frame (the frame of its root link "
+                f'"{self.link_names[0]}", or e.g. "world")'
+            )
+        return None
+
     def configuration(self, q: ArrayLike, where: str = "q") -> np.ndarray:
         """``q`` as a (dof,) float array, after checking its length and finiteness.
 

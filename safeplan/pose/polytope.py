@@ -544,9 +544,18 @@ class PosePolytope:
         Raises:
             UnboundedError: some direction is unbounded (the message names it).
         """
-        C = np.atleast_2d(np.asarray(C, dtype=float))
-        if C.shape[1] != self.n:
-            raise InvalidInputError(f"directions must have {self.n} columns, got {C.shape[1]}")
+        try:
+            C = np.atleast_2d(np.asarray(C, dtype=float))
+        except (TypeError, ValueError, OverflowError) as exc:
+            raise InvalidInputError("directions must be numbers", "support") from exc
+        if C.ndim != 2 or C.shape[1] != self.n:
+            raise InvalidInputError(
+                f"directions must be (k, {self.n}), got shape {C.shape}", "support"
+            )
+        finite = np.all(np.isfinite(C), axis=1)
+        if not np.all(finite):
+            k = int(np.argmin(finite))
+            raise InvalidInputError(f"direction {k} is not finite: {C[k].tolist()}", "support")
         _ = self.chebyshev
         fd = self.free_directions
         if fd.shape[0]:
