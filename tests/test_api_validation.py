@@ -65,7 +65,7 @@ def test_safety_checker_names_a_bad_robot():
     [
         ([[np.nan, 0, 0, 0, 0, 0]], "direction 0 is not finite"),
         ([[1, 0, 0, 0, 0, 0], [np.inf, 0, 0, 0, 0, 0]], "direction 1 is not finite"),
-        ([[1, 0, 0]], r"must be \(k, 6\)"),
+        ([[1, 0, 0]], r"must be \(6,\) or \(k, 6\)"),
         ([["x", 0, 0, 0, 0, 0]], "must be numbers"),
     ],
 )

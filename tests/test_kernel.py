@@ -156,7 +156,6 @@ def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker)
     """
     checker = demo_checker()
     v, robot = checker.validity, checker.robot
-    k = v.kernel
     numpy_checker = demo_checker()
     numpy_checker.validity.kernel = None
     numpy_checker.motion = MotionCertifier(numpy_checker.validity, checker.motion.settings)
@@ -172,13 +171,18 @@ def test_compiled_certifier_agrees_with_the_numpy_one_and_is_sound(demo_checker)
         assert ours or not theirs
         if ours:
             accepted += 1
-            v.kernel = None
-            try:
-                for t in np.linspace(0.0, 1.0, 400):
-                    assert v.is_valid(qa + t * (qb - qa))
-            finally:
-                v.kernel = k
+            assert _free_by_fcl(v, qa, qb, 400)
     assert accepted > 10
+
+
+def _free_by_fcl(v, qa: np.ndarray, qb: np.ndarray, n: int) -> bool:
+    """Every one of ``n`` evenly spaced states of ``qa -> qb`` is free by FCL (no kernel)."""
+    k = v.kernel
+    v.kernel = None
+    try:
+        return all(v.is_valid(qa + t * (qb - qa)) for t in np.linspace(0.0, 1.0, n))
+    finally:
+        v.kernel = k
 
 
 def test_pieces_of_a_certified_edge_are_free_without_a_check(demo_checker):
@@ -190,9 +194,8 @@ def test_pieces_of_a_certified_edge_are_free_without_a_check(demo_checker):
     """
     checker = demo_checker()
     v, robot, mc = checker.validity, checker.robot, checker.motion
-    k = v.kernel
     reach = mc.weights.sum(axis=1).max()
-    tol = mc._kpack[0][mc._kpack[1][16, 0] + 6]
+    tol = kernel.packed(mc._kpack, "params")[6]
     assert 0.0 < tol * reach <= 0.01 * mc.settings.distance_slack_m * (1 + 1e-12)
     rng = np.random.default_rng(11)
 
@@ -213,12 +216,7 @@ def test_pieces_of_a_certified_edge_are_free_without_a_check(demo_checker):
             assert checker.check_motion_trusted(d, c)
             assert np.array_equal(mc.kernel_stats, before), "the piece was checked again"
             assert not evaluated(c) and not evaluated(d)
-            v.kernel = None
-            try:
-                for u in np.linspace(0.0, 1.0, 60):
-                    assert v.is_valid(c + u * (d - c))
-            finally:
-                v.kernel = k
+            assert _free_by_fcl(v, c, d, 60)
         # off the line by 1e-7 rad in one joint, and past the far end: not from memory
         c = qa + 0.3 * (qb - qa)
         c[rng.integers(robot.dof)] += 1e-7

@@ -242,6 +242,15 @@ def _vertex_paths(robot, v, lo, hi, samples: int = 121) -> list:
     return X
 
 
+def _intervals(robot, rng, per_scale: int):
+    """Random intervals ``(q0, midpoint, q1)``, ``per_scale`` of each length 0.02, 0.1, 0.5 rad."""
+    for scale in (0.02, 0.1, 0.5):
+        for _ in range(per_scale):
+            q0 = rng.uniform(robot.lower, robot.upper)
+            q1 = np.clip(q0 + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
+            yield q0, 0.5 * (q0 + q1), q1
+
+
 def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
     """The midpoint (first-order + remainder) bound holds for every body-vs-scene pair.
 
@@ -255,22 +264,18 @@ def test_local_motion_bounds_the_sampled_motion_of_every_body(robot):
     static = np.flatnonzero(v.pair_b >= nm)
     rng = np.random.default_rng(5)
     tighter = 0
-    for scale in (0.02, 0.1, 0.5):
-        for _ in range(8):
-            q0 = rng.uniform(robot.lower, robot.upper)
-            q1 = np.clip(q0 + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
-            qm = 0.5 * (q0 + q1)
-            J = robot.joint_placements_batch(qm[None])
-            at = np.zeros(static.size, dtype=np.intp)
-            bound = mc._local_motion(J, (q1 - q0)[None], at, static)
-            tighter += int(np.sum(bound < 0.5 * mc.weights[static] @ np.abs(q1 - q0)))
-            for lo, hi in ((q0, qm), (qm, q1)):
-                X = _vertex_paths(robot, v, lo, hi)
-                for k, p in enumerate(static.tolist()):
-                    a = int(v.pair_a[p])
-                    path = np.array([x[a] for x in X])  # (t, points, 3)
-                    arc = np.linalg.norm(np.diff(path, axis=0), axis=2).sum(axis=0).max()
-                    assert arc <= bound[k] + 1e-12, (v.pair_label(p), arc, bound[k])
+    for q0, qm, q1 in _intervals(robot, rng, 8):
+        J = robot.joint_placements_batch(qm[None])
+        at = np.zeros(static.size, dtype=np.intp)
+        bound = mc._local_motion(J, (q1 - q0)[None], at, static)
+        tighter += int(np.sum(bound < 0.5 * mc.weights[static] @ np.abs(q1 - q0)))
+        for lo, hi in ((q0, qm), (qm, q1)):
+            X = _vertex_paths(robot, v, lo, hi)
+            for k, p in enumerate(static.tolist()):
+                a = int(v.pair_a[p])
+                path = np.array([x[a] for x in X])  # (t, points, 3)
+                arc = np.linalg.norm(np.diff(path, axis=0), axis=2).sum(axis=0).max()
+                assert arc <= bound[k] + 1e-12, (v.pair_label(p), arc, bound[k])
     assert tighter > 0  # on short intervals it beats the reach radii
 
 
@@ -302,26 +307,22 @@ def test_motion_along_a_direction_bounds_the_sampled_motion_of_every_body(robot)
     N = rng.normal(size=(12, 3))
     N = np.vstack([np.eye(3), N / np.linalg.norm(N, axis=1, keepdims=True)])
     smaller = 0
-    for scale in (0.02, 0.1, 0.5):
-        for _ in range(6):
-            q0 = rng.uniform(robot.lower, robot.upper)
-            q1 = np.clip(q0 + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
-            qm = 0.5 * (q0 + q1)
-            J = np.ascontiguousarray(robot.joint_placements(qm), dtype=float)
-            out, parts = np.empty(nm), np.empty((nm, 7))
-            kernel._body_motion(
-                J, q1 - q0, loc, body_joint, centre, radius, bodies, len(bodies), out, parts
-            )
-            paths = [_vertex_paths(robot, v, lo, hi) for lo, hi in ((q0, qm), (qm, q1))]
-            for b in bodies.tolist():
-                for n in N:
-                    half = kernel._directional_half(parts, b, radius[b], n[0], n[1], n[2])
-                    assert half <= out[b] + 1e-12
-                    smaller += int(half < 0.9 * out[b])
-                    for X in paths:
-                        along = np.array([x[b] @ n for x in X])  # (t, points)
-                        moved = np.abs(np.diff(along, axis=0)).sum(axis=0).max()
-                        assert moved <= half + 1e-12, (v.body_names[b], moved, half)
+    for q0, qm, q1 in _intervals(robot, rng, 6):
+        J = np.ascontiguousarray(robot.joint_placements(qm), dtype=float)
+        out, parts = np.empty(nm), np.empty((nm, 7))
+        kernel._body_motion(
+            J, q1 - q0, loc, body_joint, centre, radius, bodies, len(bodies), out, parts
+        )
+        paths = [_vertex_paths(robot, v, lo, hi) for lo, hi in ((q0, qm), (qm, q1))]
+        for b in bodies.tolist():
+            for n in N:
+                half = kernel._directional_half(parts, b, radius[b], n[0], n[1], n[2])
+                assert half <= out[b] + 1e-12
+                smaller += int(half < 0.9 * out[b])
+                for X in paths:
+                    along = np.array([x[b] @ n for x in X])  # (t, points)
+                    moved = np.abs(np.diff(along, axis=0)).sum(axis=0).max()
+                    assert moved <= half + 1e-12, (v.body_names[b], moved, half)
     assert smaller > 0  # along some directions it beats the isotropic bound
 
 

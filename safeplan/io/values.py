@@ -389,6 +389,36 @@ def unit_vector(arr: np.ndarray, where: str) -> np.ndarray:
     return arr / float(np.linalg.norm(arr))
 
 
+def direction_rows(value: Any, n: int, where: str, allow_empty: bool = False) -> np.ndarray:
+    """``value`` as (k, n) rows of finite numbers (a single (n,) vector gives one row).
+
+    For the direction arguments of the Python API (support queries, margins): the
+    rows are not normalised here.
+
+    Raises:
+        InvalidInputError: not numbers, not (n,) or (k, n) (``k >= 1`` unless
+            ``allow_empty``), or a non-finite row (its index is named).
+    """
+    try:
+        D = np.array(value, dtype=float)
+    except (TypeError, ValueError, OverflowError) as exc:
+        raise InvalidInputError(
+            f"directions must be numbers, got {short_repr(value)}", where
+        ) from exc
+    if D.ndim == 1:
+        D = D.reshape(1, -1)
+    if D.ndim != 2 or D.shape[1] != n or (D.shape[0] == 0 and not allow_empty):
+        k = "k >= 0" if allow_empty else "k >= 1"
+        raise InvalidInputError(
+            f"directions must be ({n},) or (k, {n}) with {k}, got shape {D.shape}", where
+        )
+    finite = np.all(np.isfinite(D), axis=1)
+    if not np.all(finite):
+        i = int(np.argmin(finite))
+        raise InvalidInputError(f"direction {i} is not finite: {D[i].tolist()}", where)
+    return D
+
+
 def read_direction(value: Any, count: int, where: str, what: str | None = None) -> np.ndarray:
     """A (count,) unit vector from any finite non-zero vector (normalised here).
 

@@ -42,7 +42,7 @@ from numpy.typing import ArrayLike
 from safeplan.errors import InvalidInputError, UnboundedError
 from safeplan.geometry.circumscribe import _hull_points, circumscribed_vertices
 from safeplan.geometry.shapes import Mesh, Shape
-from safeplan.io.values import read_rotation
+from safeplan.io.values import direction_rows, read_rotation
 from safeplan.tolerances import TOL
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -76,20 +76,7 @@ def unit_directions(directions: ArrayLike, where: str = "directions") -> np.ndar
     Raises:
         InvalidInputError: wrong shape, non-finite or zero direction (its index is named).
     """
-    try:
-        D = np.array(directions, dtype=float)
-    except (TypeError, ValueError, OverflowError) as exc:
-        raise InvalidInputError(f"directions must be numbers, got {directions!r}", where) from exc
-    if D.ndim == 1:
-        D = D.reshape(1, -1)
-    if D.ndim != 2 or D.shape[1] != 3 or D.shape[0] == 0:
-        raise InvalidInputError(
-            f"directions must be (3,) or (k, 3) with k >= 1, got shape {D.shape}", where
-        )
-    finite = np.all(np.isfinite(D), axis=1)
-    if not np.all(finite):
-        k = int(np.argmin(finite))
-        raise InvalidInputError(f"direction {k} is not finite: {D[k].tolist()}", where)
+    D = direction_rows(directions, 3, where)
     # scaled by the largest component first: 1e200 0 0 is +x (its norm overflows)
     big = np.max(np.abs(D), axis=1)
     if np.any(big <= TOL.zero):
@@ -371,20 +358,7 @@ class MarginModel:
         Raises:
             InvalidInputError: directions not (3,) or (k, 3), or not finite.
         """
-        try:
-            D = np.atleast_2d(np.asarray(directions, dtype=float))
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise InvalidInputError("directions must be numbers", "nominal_support") from exc
-        if D.ndim != 2 or D.shape[1] != 3:
-            raise InvalidInputError(
-                f"directions must be (3,) or (k, 3), got shape {D.shape}", "nominal_support"
-            )
-        finite = np.all(np.isfinite(D), axis=1)
-        if not np.all(finite):
-            k = int(np.argmin(finite))
-            raise InvalidInputError(
-                f"direction {k} is not finite: {D[k].tolist()}", "nominal_support"
-            )
+        D = direction_rows(directions, 3, "nominal_support", allow_empty=True)
         return np.atleast_1d(self.shape.support(D @ self.R_nominal))
 
     def linear(self, directions: ArrayLike) -> np.ndarray:

@@ -1101,6 +1101,8 @@ def _end_eval(q, m, kin, slack, J, b, x, dirs, stats):
         if b[p] <= 0.0:
             near[n] = p
             n += 1
+            # the pair's last search direction is from another configuration: start
+            # from the centres here (any start gives a valid bound)
             dirs[p, 0] = dirs[p, 1] = dirs[p, 2] = 0.0
     found = _node_free(J, m, slack, b, x, near[:n], np.zeros(n), dirs)
     if found < 0:

@@ -183,28 +183,24 @@ class RobotModel:
         info = self._frames.get(name)
         if info is None:
             return None
+        T, tol = info.T_joint_frame, TOL.world_frame
         if info.joint != 0:
-            return (
-                f'frame "{name}" is a link of robot {self.name!r} that moves with its joints, '
-                "not a fixed world frame: give the scene in the robot's world frame (the "
-                f'frame of its root link "{self.link_names[0]}", or e.g. "world")'
+            what = (
+                f"is a link of robot {self.name!r} that moves with its joints, "
+                "not a fixed world frame"
             )
-        if not np.allclose(info.T_joint_frame, np.eye(4), rtol=0.0, atol=TOL.world_frame):
-            t = np.round(info.T_joint_frame[:3, 3], 6).tolist()
-            return (
-                f'frame "{name}" of robot {self.name!r} is fixed at an offset from its world '
-                f"frame (translation {t} m"
-                + (
-                    ""
-                    if np.allclose(
-                        info.T_joint_frame[:3, :3], np.eye(3), rtol=0.0, atol=TOL.world_frame
-                    )
-                    else ", rotated"
-                )
-                + "): give the scene in the robot's world frame (the frame of its root link "
-                f'"{self.link_names[0]}", or e.g. "world")'
+        elif not np.allclose(T, np.eye(4), rtol=0.0, atol=tol):
+            turned = "" if np.allclose(T[:3, :3], np.eye(3), rtol=0.0, atol=tol) else ", rotated"
+            what = (
+                f"of robot {self.name!r} is fixed at an offset from its world frame (translation "
+                f"{np.round(T[:3, 3], 6).tolist()} m{turned})"
             )
-        return None
+        else:
+            return None
+        return (
+            f'frame "{name}" {what}: give the scene in the robot\'s world frame (the frame of '
+            f'its root link "{self.link_names[0]}", or e.g. "world")'
+        )
 
     def configuration(self, q: ArrayLike, where: str = "q") -> np.ndarray:
         """``q`` as a (dof,) float array, after checking its length and finiteness.

@@ -23,6 +23,7 @@ from safeplan.errors import (
     SolverError,
     UnboundedError,
 )
+from safeplan.io.values import direction_rows
 from safeplan.tolerances import TOL
 
 __all__ = ["GUARANTEES", "PosePolytope", "RowOrigin", "RowTable"]
@@ -544,18 +545,7 @@ class PosePolytope:
         Raises:
             UnboundedError: some direction is unbounded (the message names it).
         """
-        try:
-            C = np.atleast_2d(np.asarray(C, dtype=float))
-        except (TypeError, ValueError, OverflowError) as exc:
-            raise InvalidInputError("directions must be numbers", "support") from exc
-        if C.ndim != 2 or C.shape[1] != self.n:
-            raise InvalidInputError(
-                f"directions must be (k, {self.n}), got shape {C.shape}", "support"
-            )
-        finite = np.all(np.isfinite(C), axis=1)
-        if not np.all(finite):
-            k = int(np.argmin(finite))
-            raise InvalidInputError(f"direction {k} is not finite: {C[k].tolist()}", "support")
+        C = direction_rows(C, self.n, "support", allow_empty=True)
         _ = self.chebyshev
         fd = self.free_directions
         if fd.shape[0]:
